@@ -1,0 +1,1 @@
+//! Analysis of load histories: statistics, peaks, Lindqvist, scaling.

@@ -1,0 +1,295 @@
+//! Parallel bonds (Potyondy & Cundall 2004; SPEC §2.4, paper eqs. 1–3): store, update, failure.
+
+use crate::math::{Real, Vec3, project_keep_length};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// Micro parameters of the bond model.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BondParameters {
+    /// Element modulus E_p, Pa: k̄_n = E_p / d₀.
+    pub modulus: Real,
+    /// Poisson ratio ν: k̄_s = k̄_n / (2(1+ν)).
+    pub poisson: Real,
+    /// Tensile strength σ_b^n, Pa.
+    pub normal_strength: Real,
+    /// Cohesion of the shear strength σ_b^s, Pa.
+    pub shear_strength: Real,
+    /// Mohr–Coulomb friction μ_b: τ^s = σ_b^s + μ_b·max(0, σ_c).
+    pub friction: Real,
+    /// Bond disk radius multiplier λ̄: R̄ = λ̄ min(R_A, R_B).
+    pub radius_multiplier: Real,
+    /// Damping ratio ζ_b of every bond spring (0 = none).
+    pub damping_ratio: Real,
+}
+
+impl BondParameters {
+    /// Normal stiffness of a bond of rest length d₀ between spheres of radii ra, rb, N/m.
+    pub fn normal_stiffness(&self, ra: Real, rb: Real, rest_length: Real) -> Real {
+        let rbar = self.radius_multiplier * ra.min(rb);
+        self.modulus / rest_length * PI * rbar * rbar
+    }
+}
+
+/// Why a bond failed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum BreakMode {
+    Tensile,
+    Shear,
+}
+
+impl BreakMode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BreakMode::Tensile => "tensile",
+            BreakMode::Shear => "shear",
+        }
+    }
+}
+
+/// A bond failure, logged at the step it happens.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BondBreak {
+    /// Simulated time, s.
+    pub time: Real,
+    /// Stable labels of the two elements.
+    pub labels: (u32, u32),
+    /// Bond centre, m.
+    pub position: Vec3,
+    pub mode: BreakMode,
+    /// σ_max and τ_max at failure, Pa.
+    pub normal_stress: Real,
+    pub shear_stress: Real,
+}
+
+/// Mutable state of one bond: the incremental springs and the flag.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BondState {
+    /// Shear force on element A, N.
+    pub shear_force: Vec3,
+    /// Bending moment on element A, N·m.
+    pub bend_moment: Vec3,
+    /// Twisting moment on A about the bond axis (A → B), N·m.
+    pub twist_moment: Real,
+    /// Elastic normal force, tension positive, N.
+    pub normal_force: Real,
+    pub intact: bool,
+}
+
+/// What a bond applies this step: the force and moment on A (B gets −F and −M + d × F).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BondOutput {
+    pub force_on_a: Vec3,
+    pub torque_on_a: Vec3,
+}
+
+/// Inputs of one bond update.
+#[derive(Clone, Copy, Debug)]
+pub struct BondInput {
+    pub pa: Vec3,
+    pub pb: Vec3,
+    pub va: Vec3,
+    pub vb: Vec3,
+    pub wa: Vec3,
+    pub wb: Vec3,
+    pub ra: Real,
+    pub rb: Real,
+    /// Effective mass and moment of inertia of the pair, for damping.
+    pub mass: Real,
+    pub inertia: Real,
+    pub rest_length: Real,
+    pub dt: Real,
+}
+
+/// Result of one bond update.
+#[derive(Clone, Copy, Debug)]
+pub struct BondUpdate {
+    pub state: BondState,
+    pub output: BondOutput,
+    /// Some when the bond failed this step, with σ_max and τ_max.
+    pub failure: Option<(BreakMode, Real, Real)>,
+    pub centre: Vec3,
+}
+
+/// Updates one intact bond (SPEC §2.4): total normal force, incremental shear, twist and
+/// bending rotated into the current frame, damping, stresses of paper eq. 1, failure.
+#[inline]
+pub fn update_bond(p: &BondParameters, s: BondState, b: BondInput) -> BondUpdate {
+    let d = b.pb - b.pa;
+    let dist = d.length();
+    let n = d / dist;
+    let rbar = p.radius_multiplier * b.ra.min(b.rb);
+    let area = PI * rbar * rbar;
+    let inertia = 0.25 * PI * rbar.powi(4);
+    let polar = 2.0 * inertia;
+    let kn = p.modulus / b.rest_length;
+    let ks = kn / (2.0 * (1.0 + p.poisson));
+    let centre = b.pa + n * (b.ra + 0.5 * (dist - b.ra - b.rb));
+    let vrel = (b.vb + b.wb.cross(centre - b.pb)) - (b.va + b.wa.cross(centre - b.pa));
+    let vn = vrel.dot(n);
+    let vs = vrel - n * vn;
+    let wrel = b.wb - b.wa;
+    let wt = wrel.dot(n);
+    let wbend = wrel - n * wt;
+
+    let normal_force = kn * area * (dist - b.rest_length);
+    let shear_force = project_keep_length(s.shear_force, n) + vs * (ks * area * b.dt);
+    let twist_moment = s.twist_moment + ks * polar * wt * b.dt;
+    let bend_moment = project_keep_length(s.bend_moment, n) + wbend * (kn * inertia * b.dt);
+
+    let sigma = normal_force / area + bend_moment.length() * rbar / inertia;
+    let tau = shear_force.length() / area + twist_moment.abs() * rbar / polar;
+    let compression = (-normal_force / area).max(0.0);
+    let tau_strength = p.shear_strength + p.friction * compression;
+    let tensile = sigma > p.normal_strength;
+    let sheared = tau > tau_strength;
+    if tensile || sheared {
+        let mode = if tensile && (!sheared || sigma / p.normal_strength >= tau / tau_strength) {
+            BreakMode::Tensile
+        } else {
+            BreakMode::Shear
+        };
+        return BondUpdate {
+            state: BondState { intact: false, ..s },
+            output: BondOutput::default(),
+            failure: Some((mode, sigma, tau)),
+            centre,
+        };
+    }
+
+    let z2 = 2.0 * p.damping_ratio;
+    let damp_n = z2 * (b.mass * kn * area).sqrt() * vn;
+    let damp_s = vs * (z2 * (b.mass * ks * area).sqrt());
+    let damp_t = z2 * (b.inertia * ks * polar).sqrt() * wt;
+    let damp_b = wbend * (z2 * (b.inertia * kn * inertia).sqrt());
+
+    let shear_total = shear_force + damp_s;
+    let force_on_a = n * (normal_force + damp_n) + shear_total;
+    let torque_on_a = (centre - b.pa).cross(shear_total) + n * (twist_moment + damp_t) + bend_moment + damp_b;
+    BondUpdate {
+        state: BondState { shear_force, bend_moment, twist_moment, normal_force, intact: true },
+        output: BondOutput { force_on_a, torque_on_a },
+        failure: None,
+        centre,
+    }
+}
+
+/// Elastic energy stored in a bond, J (for conservation checks).
+pub fn bond_energy(p: &BondParameters, s: &BondState, ra: Real, rb: Real, rest_length: Real) -> Real {
+    if !s.intact {
+        return 0.0;
+    }
+    let rbar = p.radius_multiplier * ra.min(rb);
+    let area = PI * rbar * rbar;
+    let inertia = 0.25 * PI * rbar.powi(4);
+    let polar = 2.0 * inertia;
+    let kn = p.modulus / rest_length;
+    let ks = kn / (2.0 * (1.0 + p.poisson));
+    0.5 * s.normal_force * s.normal_force / (kn * area)
+        + 0.5 * s.shear_force.length_squared() / (ks * area)
+        + 0.5 * s.twist_moment * s.twist_moment / (ks * polar)
+        + 0.5 * s.bend_moment.length_squared() / (kn * inertia)
+}
+
+/// The bond network: topology (element slots, rest lengths) and per-bond state.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Bonds {
+    pub a: Vec<u32>,
+    pub b: Vec<u32>,
+    pub rest_lengths: Vec<Real>,
+    pub states: Vec<BondState>,
+    pub outputs: Vec<BondOutput>,
+    /// Bonds still intact.
+    pub intact_count: usize,
+}
+
+impl Bonds {
+    pub fn len(&self) -> usize {
+        self.a.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.a.is_empty()
+    }
+
+    pub fn push(&mut self, a: u32, b: u32, rest_length: Real) {
+        self.a.push(a);
+        self.b.push(b);
+        self.rest_lengths.push(rest_length);
+        self.states.push(BondState { intact: true, ..Default::default() });
+        self.outputs.push(BondOutput::default());
+        self.intact_count += 1;
+    }
+
+    /// Follows a particle permutation (`new_slot[old]`) and re-sorts bonds by their first
+    /// element for locality. Returns the bond order applied (new bond k = old bond order[k]).
+    pub fn remap(&mut self, new_slot: &[u32]) -> Vec<u32> {
+        for k in 0..self.len() {
+            let (x, y) = (new_slot[self.a[k] as usize], new_slot[self.b[k] as usize]);
+            self.a[k] = x.min(y);
+            self.b[k] = x.max(y);
+        }
+        let mut order: Vec<u32> = (0..self.len() as u32).collect();
+        order.sort_by_key(|&k| (self.a[k as usize], self.b[k as usize]));
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            let old = std::mem::take(v);
+            *v = order.iter().map(|&o| old[o as usize]).collect();
+        }
+        apply(&mut self.a, &order);
+        apply(&mut self.b, &order);
+        apply(&mut self.rest_lengths, &order);
+        apply(&mut self.states, &order);
+        apply(&mut self.outputs, &order);
+        order
+    }
+
+    /// Intact bonds per particle slot.
+    pub fn intact_per_particle(&self, n_particles: usize) -> Vec<u8> {
+        let mut count = vec![0u8; n_particles];
+        for k in 0..self.len() {
+            if self.states[k].intact {
+                count[self.a[k] as usize] += 1;
+                count[self.b[k] as usize] += 1;
+            }
+        }
+        count
+    }
+}
+
+/// Per-particle incidence lists in CSR form: `entries[start[i]..start[i+1]]` hold
+/// `index << 1 | side` (side 0: the particle is A, 1: it is B). The one gather structure for
+/// bonds and contacts: each particle sums its own entries in a fixed order.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Incidence {
+    pub start: Vec<u32>,
+    pub entries: Vec<u32>,
+}
+
+impl Incidence {
+    pub fn build(n_particles: usize, a: &[u32], b: &[u32]) -> Self {
+        let mut start = vec![0u32; n_particles + 1];
+        for k in 0..a.len() {
+            start[a[k] as usize + 1] += 1;
+            start[b[k] as usize + 1] += 1;
+        }
+        for i in 0..n_particles {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut entries = vec![0u32; start[n_particles] as usize];
+        for k in 0..a.len() {
+            let ia = a[k] as usize;
+            entries[fill[ia] as usize] = (k as u32) << 1;
+            fill[ia] += 1;
+            let ib = b[k] as usize;
+            entries[fill[ib] as usize] = ((k as u32) << 1) | 1;
+            fill[ib] += 1;
+        }
+        Incidence { start, entries }
+    }
+
+    #[inline]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.entries[self.start[i] as usize..self.start[i + 1] as usize]
+    }
+}

@@ -1,0 +1,161 @@
+//! Contacts: geometry (one pure function per shape pair) and the one contact law that serves
+//! sphere–sphere, sphere–plane and sphere–triangle contacts alike (SPEC §2.3, §2.5).
+
+pub mod geometry;
+
+use crate::math::{Real, Vec3, project_keep_length};
+use serde::{Deserialize, Serialize};
+
+/// Linear spring–dashpot normal force with an incremental Coulomb-capped tangential spring.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ContactLaw {
+    /// Normal stiffness k_n, N/m.
+    pub normal_stiffness: Real,
+    /// Tangential stiffness k_s, N/m.
+    pub tangential_stiffness: Real,
+    /// Normal damping ratio ζ (from the restitution coefficient, [`damping_ratio_for_restitution`]).
+    pub damping_ratio: Real,
+    /// Coulomb friction coefficient μ.
+    pub friction: Real,
+}
+
+/// State of one contact as the law sees it.
+#[derive(Clone, Copy, Debug)]
+pub struct ContactInput {
+    /// Overlap δ > 0, m.
+    pub overlap: Real,
+    /// Unit normal pointing from the other body to this particle.
+    pub normal: Vec3,
+    /// Velocity of this particle's surface at the contact point minus the other body's, m/s.
+    pub relative_velocity: Vec3,
+    /// Stored tangential force of the previous step, N.
+    pub spring: Vec3,
+    /// Effective mass m* of the pair (m for a rigid wall), kg.
+    pub effective_mass: Real,
+    pub dt: Real,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactOutput {
+    /// Force on this particle, N.
+    pub force: Vec3,
+    /// Normal force magnitude, N.
+    pub normal_force: Real,
+    /// Tangential spring to store for the next step, N.
+    pub spring: Vec3,
+}
+
+impl ContactLaw {
+    /// F_n = max(0, k_n δ + c_n δ̇); F_s += −k_s v_s Δt rotated into the tangent plane, capped
+    /// at μ F_n (SPEC §2.3, paper eq. 9).
+    #[inline]
+    pub fn force(&self, c: ContactInput) -> ContactOutput {
+        let vn = c.relative_velocity.dot(c.normal);
+        let overlap_rate = -vn;
+        let damping = 2.0 * self.damping_ratio * (c.effective_mass * self.normal_stiffness).sqrt();
+        let normal_force = (self.normal_stiffness * c.overlap + damping * overlap_rate).max(0.0);
+        let vt = c.relative_velocity - c.normal * vn;
+        let mut spring = project_keep_length(c.spring, c.normal) - vt * (self.tangential_stiffness * c.dt);
+        let cap = self.friction * normal_force;
+        let len2 = spring.length_squared();
+        if len2 > cap * cap {
+            spring = if len2 > 0.0 { spring * (cap / len2.sqrt()) } else { spring };
+        }
+        ContactOutput { force: c.normal * normal_force + spring, normal_force, spring }
+    }
+}
+
+/// Restitution of the clamped linear spring–dashpot (F_n ≥ 0) for damping ratio 0 ≤ ζ < 1.
+///
+/// The contact ends when the force reaches zero, before the overlap does, at the phase
+/// τ = π − atan2(2ζs, 1−2ζ²), s = √(1−ζ²); there e = −δ̇/v₀ = −e^{−ζτ/s}(cos τ − (ζ/s) sin τ).
+pub fn restitution_of_damping_ratio(zeta: Real) -> Real {
+    if zeta <= 0.0 {
+        return 1.0;
+    }
+    let s = (1.0 - zeta * zeta).sqrt();
+    let tau = std::f64::consts::PI - (2.0 * zeta * s).atan2(1.0 - 2.0 * zeta * zeta);
+    -(-zeta * tau / s).exp() * (tau.cos() - zeta / s * tau.sin())
+}
+
+/// Largest damping ratio used (under-damped).
+pub const MAX_DAMPING_RATIO: Real = 0.99;
+/// Smallest restitution the clamped under-damped law reaches (at ζ = 0.99 it gives 0.137), rounded up.
+pub const MIN_RESTITUTION: Real = 0.15;
+
+/// Damping ratio that gives restitution `e` with the clamped law (choice, SPEC §2.3 note): the
+/// textbook ζ = −ln e/√(π² + ln² e) assumes the contact lasts until the overlap vanishes and
+/// overshoots e by a third at e = 0.3; this inverts the clamped law exactly (bisection).
+pub fn damping_ratio_for_restitution(e: Real) -> Real {
+    debug_assert!(e >= MIN_RESTITUTION - 1e-12, "restitution below {MIN_RESTITUTION}");
+    if e >= 1.0 {
+        return 0.0;
+    }
+    let e = e.max(1e-6);
+    let (mut lo, mut hi) = (0.0, MAX_DAMPING_RATIO);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if restitution_of_damping_ratio(mid) > e {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Normal stiffness of two spheres of elastic modulus E: k_n = E π r_min² / (R_A + R_B)
+/// (= π E R / 2 for equal spheres, the stiffness of a bond in compression).
+#[inline]
+pub fn sphere_sphere_stiffness(modulus: Real, ra: Real, rb: Real) -> Real {
+    let rmin = ra.min(rb);
+    modulus * std::f64::consts::PI * rmin * rmin / (ra + rb)
+}
+
+/// Normal stiffness of a sphere against a rigid wall or mesh: k_w = π E R (choice, SPEC §2.5).
+#[inline]
+pub fn sphere_wall_stiffness(modulus: Real, r: Real) -> Real {
+    modulus * std::f64::consts::PI * r
+}
+
+/// Effective mass of a pair; a body of infinite mass (clamped, prescribed) gives the other's.
+#[inline]
+pub fn effective_mass(ma: Real, mb: Real) -> Real {
+    if !ma.is_finite() {
+        mb
+    } else if !mb.is_finite() {
+        ma
+    } else {
+        ma * mb / (ma + mb)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn restitution_inversion_round_trips() {
+        assert!(restitution_of_damping_ratio(MAX_DAMPING_RATIO) < MIN_RESTITUTION);
+        for e in [0.15, 0.2, 0.3, 0.5, 0.9, 0.99] {
+            let z = damping_ratio_for_restitution(e);
+            assert!((restitution_of_damping_ratio(z) - e).abs() < 1e-9, "e={e}");
+        }
+        assert!((restitution_of_damping_ratio(1e-12) - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn tangential_force_never_exceeds_coulomb_cap() {
+        let law = ContactLaw { normal_stiffness: 1e5, tangential_stiffness: 4e4, damping_ratio: 0.0, friction: 0.2 };
+        let out = law.force(ContactInput {
+            overlap: 1e-4,
+            normal: Vec3::Z,
+            relative_velocity: Vec3::new(10.0, 0.0, 0.0),
+            spring: Vec3::ZERO,
+            effective_mass: 1.0,
+            dt: 1e-3,
+        });
+        assert!((out.spring.length() - 0.2 * 10.0).abs() < 1e-12);
+        assert!(out.spring.x < 0.0, "friction opposes sliding");
+    }
+}

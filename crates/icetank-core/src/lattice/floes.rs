@@ -1,0 +1,1 @@
+//! Broken-ice fields of square floes (SPEC §2.9).

@@ -1,0 +1,400 @@
+//! Rigid structures: triangle meshes with prescribed motion, sphere–triangle contact
+//! (SPEC §2.5, paper eqs. 4–10) and the six-component load.
+
+pub mod mesh;
+pub mod shapes;
+
+use crate::contact::geometry::{TriangleFeature, closest_point_triangle};
+use crate::contact::{ContactInput, ContactLaw};
+use crate::math::{PairKey, Real, Vec3};
+use crate::neighbour::CellGrid;
+use mesh::TriMesh;
+use serde::{Deserialize, Serialize};
+
+/// Prescribed motion of a structure (translation only).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Motion {
+    Fixed,
+    /// Constant tow velocity from `start` (s), reached through a smooth (1 − cos) ramp of
+    /// `ramp` seconds.
+    Tow {
+        velocity: Vec3,
+        start: Real,
+        ramp: Real,
+    },
+    /// Piecewise-linear velocity through (time, velocity) points, constant outside them.
+    Schedule {
+        points: Vec<(Real, Vec3)>,
+    },
+}
+
+impl Motion {
+    /// Velocity at time t, m/s.
+    pub fn velocity(&self, t: Real) -> Vec3 {
+        match self {
+            Motion::Fixed => Vec3::ZERO,
+            Motion::Tow { velocity, start, ramp } => {
+                if t <= *start {
+                    Vec3::ZERO
+                } else if t >= start + ramp {
+                    *velocity
+                } else {
+                    let s = (t - start) / ramp;
+                    *velocity * (0.5 - 0.5 * (std::f64::consts::PI * s).cos())
+                }
+            }
+            Motion::Schedule { points } => {
+                let Some(first) = points.first() else { return Vec3::ZERO };
+                if t <= first.0 {
+                    return first.1;
+                }
+                for w in points.windows(2) {
+                    if t <= w[1].0 {
+                        let s = (t - w[0].0) / (w[1].0 - w[0].0);
+                        return w[0].1 + (w[1].1 - w[0].1) * s;
+                    }
+                }
+                points.last().map(|p| p.1).unwrap_or(Vec3::ZERO)
+            }
+        }
+    }
+}
+
+/// Force and moment the ice exerts on a structure, with the contact count.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StructureLoad {
+    /// N.
+    pub force: Vec3,
+    /// About the reference point, N·m.
+    pub moment: Vec3,
+    /// Spheres in contact.
+    pub contacts: u32,
+}
+
+/// Triangles near each particle, found through the cell grid.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Candidates {
+    /// Particles with at least one candidate triangle, ascending slots.
+    pub active: Vec<u32>,
+    /// Triangles of `active[k]`: `triangles[start[k]..start[k+1]]`.
+    pub start: Vec<u32>,
+    pub triangles: Vec<u32>,
+    /// Tangential spring per active particle, N (one history per sphere and structure).
+    pub springs: Vec<Vec3>,
+    /// Reference-point position at the last build.
+    pub built_at: Option<Vec3>,
+}
+
+/// What a mesh does to one sphere this step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MeshForce {
+    /// Force on the sphere, N.
+    pub force: Vec3,
+    /// Moment on the sphere about its centre, N·m.
+    pub torque: Vec3,
+    /// Moment of the sphere's reaction about the structure's reference point, N·m.
+    pub moment_on_structure: Vec3,
+    pub in_contact: bool,
+}
+
+/// A rigid structure.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Structure {
+    pub name: String,
+    /// Body-frame mesh: world vertex = `position` + vertex.
+    pub mesh: TriMesh,
+    /// Reference point, m.
+    pub position: Vec3,
+    pub velocity: Vec3,
+    pub motion: Motion,
+    /// Ice–structure friction μ_w.
+    pub friction: Real,
+    pub candidates: Candidates,
+    pub outputs: Vec<MeshForce>,
+    pub load: StructureLoad,
+    /// Normal force per triangle of the last step (pressure panels), N, when enabled.
+    pub panel_forces: Option<Vec<Real>>,
+}
+
+/// One accepted feature contact of a sphere with a mesh.
+#[derive(Clone, Copy, Debug)]
+struct FeatureContact {
+    overlap: Real,
+    normal: Vec3,
+    point: Vec3,
+    triangle: u32,
+    feature: TriangleFeature,
+}
+
+/// Most feature contacts one sphere can have with one mesh; more are ignored (a sphere would
+/// have to touch more than 32 triangles at once).
+const MAX_FEATURES: usize = 32;
+
+/// Resolved contact of a sphere with a mesh: the elastic resultant of its feature contacts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeshContact {
+    /// Effective overlap |Σ δ_i n_i|, m.
+    pub overlap: Real,
+    /// Unit normal from the mesh to the sphere.
+    pub normal: Vec3,
+    /// Overlap-weighted contact point, body frame, m.
+    pub point: Vec3,
+    /// Feature contacts that took part (after de-duplication).
+    pub features: u32,
+}
+
+/// Contact of a sphere (body-frame centre `p`, radius `r`) with candidate triangles of a mesh
+/// (SPEC §2.5). Every triangle gives its closest point and feature. Face contacts use the
+/// signed distance along the face normal on a closed mesh. Edges and vertices are counted
+/// once (de-duplicated by feature id), an edge not at all if a triangle it bounds has a face
+/// contact, a vertex not if a triangle or an accepted edge around it has: a sphere on a shared
+/// edge or vertex gets exactly one contact. The accepted contacts combine into one resultant
+/// so one tangential history serves the sphere as it moves across triangles.
+pub fn contact_sphere_mesh(mesh: &TriMesh, triangles: &[u32], p: Vec3, r: Real) -> Option<MeshContact> {
+    let mut found: [Option<FeatureContact>; MAX_FEATURES] = [None; MAX_FEATURES];
+    let mut n = 0usize;
+    for &t in triangles {
+        let tri = &mesh.triangles[t as usize];
+        let (a, b, c) = mesh.corners(tri);
+        let (q, feature) = closest_point_triangle(p, a, b, c);
+        let contact = match feature {
+            TriangleFeature::Face => {
+                let fn_ = mesh.normals[t as usize];
+                let d = (p - a).dot(fn_);
+                if mesh.closed {
+                    (d < r && d > -r).then_some((r - d, fn_))
+                } else {
+                    (d.abs() < r).then(|| (r - d.abs(), if d >= 0.0 { fn_ } else { -fn_ }))
+                }
+            }
+            _ => {
+                let v = p - q;
+                let dist = v.length();
+                (dist < r && dist > 0.0).then(|| (r - dist, v / dist))
+            }
+        };
+        if let Some((overlap, normal)) = contact
+            && n < MAX_FEATURES
+        {
+            found[n] = Some(FeatureContact { overlap, normal, point: q, triangle: t, feature });
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return None;
+    }
+    let found: Vec<FeatureContact> = found[..n].iter().flatten().copied().collect::<Vec<_>>();
+    let edge_of = |c: &FeatureContact| -> Option<u32> {
+        match c.feature {
+            TriangleFeature::Edge(k) => Some(mesh.triangle_edges[c.triangle as usize][k as usize]),
+            _ => None,
+        }
+    };
+    let vertex_of = |c: &FeatureContact| -> Option<u32> {
+        match c.feature {
+            TriangleFeature::Vertex(k) => Some(mesh.triangles[c.triangle as usize][k as usize]),
+            _ => None,
+        }
+    };
+    let faces =
+        |pred: &dyn Fn(u32) -> bool| found.iter().any(|c| c.feature == TriangleFeature::Face && pred(c.triangle));
+    let mut sum = Vec3::ZERO;
+    let mut point = Vec3::ZERO;
+    let mut weight = 0.0;
+    let mut count = 0u32;
+    let mut accept = |c: &FeatureContact| {
+        sum += c.normal * c.overlap;
+        point += c.point * c.overlap;
+        weight += c.overlap;
+        count += 1;
+    };
+    let accepted_edges: Vec<u32> = {
+        let mut e: Vec<u32> = found
+            .iter()
+            .filter_map(|c| edge_of(c).filter(|&e| !faces(&|t| mesh.triangle_edges[t as usize].contains(&e))))
+            .collect();
+        e.sort_unstable();
+        e.dedup();
+        e
+    };
+    let mut used_edges: Vec<u32> = Vec::new();
+    let mut used_vertices: Vec<u32> = Vec::new();
+    for c in &found {
+        match c.feature {
+            TriangleFeature::Face => accept(c),
+            TriangleFeature::Edge(_) => {
+                let e = edge_of(c).unwrap_or(u32::MAX);
+                if accepted_edges.binary_search(&e).is_ok() && !used_edges.contains(&e) {
+                    used_edges.push(e);
+                    accept(c);
+                }
+            }
+            TriangleFeature::Vertex(_) => {
+                let v = vertex_of(c).unwrap_or(u32::MAX);
+                let near_face = faces(&|t| mesh.triangles[t as usize].contains(&v));
+                let near_edge = accepted_edges.iter().any(|&e| mesh.edges[e as usize].contains(&v));
+                if !near_face && !near_edge && !used_vertices.contains(&v) {
+                    used_vertices.push(v);
+                    accept(c);
+                }
+            }
+        }
+    }
+    let overlap = sum.length();
+    if overlap <= 0.0 || weight <= 0.0 {
+        return None;
+    }
+    Some(MeshContact { overlap, normal: sum / overlap, point: point / weight, features: count })
+}
+
+impl Structure {
+    pub fn new(name: impl Into<String>, mesh: TriMesh, position: Vec3, motion: Motion, friction: Real) -> Self {
+        Structure {
+            name: name.into(),
+            mesh,
+            position,
+            velocity: Vec3::ZERO,
+            motion,
+            friction,
+            candidates: Candidates::default(),
+            outputs: Vec::new(),
+            load: StructureLoad::default(),
+            panel_forces: None,
+        }
+    }
+
+    /// Moves the reference point over one step (midpoint velocity).
+    pub fn advance(&mut self, t: Real, dt: Real) {
+        self.position += self.motion.velocity(t + 0.5 * dt) * dt;
+        self.velocity = self.motion.velocity(t + dt);
+    }
+
+    /// True when the structure has moved more than half the skin since the candidates were
+    /// found.
+    pub fn needs_candidates(&self, skin: Real) -> bool {
+        match self.candidates.built_at {
+            None => true,
+            Some(at) => at.distance(self.position) > 0.5 * skin,
+        }
+    }
+
+    /// Finds, through the particle grid, every triangle within `r + margin` of each particle.
+    /// Springs carry over by particle label.
+    pub fn find_candidates(
+        &mut self,
+        grid: &CellGrid,
+        positions: &[Vec3],
+        radii: &[Real],
+        labels: &[u32],
+        margin: Real,
+    ) {
+        let r_max = radii.iter().cloned().fold(0.0, f64::max);
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        for (t, tri) in self.mesh.triangles.iter().enumerate() {
+            let (a, b, c) = self.mesh.corners(tri);
+            let (a, b, c) = (a + self.position, b + self.position, c + self.position);
+            let reach = Vec3::splat(r_max + margin);
+            let lo = a.min(b).min(c) - reach;
+            let hi = a.max(b).max(c) + reach;
+            grid.for_each_in_box(lo, hi, |j| {
+                let p = positions[j as usize];
+                if p.cmpge(lo).all() && p.cmple(hi).all() {
+                    let (q, _) = closest_point_triangle(p, a, b, c);
+                    let reach = radii[j as usize] + margin;
+                    if q.distance_squared(p) < reach * reach {
+                        pairs.push((j, t as u32));
+                    }
+                }
+            });
+        }
+        pairs.sort_unstable();
+        let old = &self.candidates;
+        let mut history: Vec<(u32, Vec3)> = old
+            .active
+            .iter()
+            .zip(&old.springs)
+            .filter(|(_, s)| **s != Vec3::ZERO)
+            .map(|(&i, &s)| (labels[i as usize], s))
+            .collect();
+        history.sort_unstable_by_key(|h| h.0);
+        let mut cand = Candidates { built_at: Some(self.position), ..Default::default() };
+        cand.start.push(0);
+        for (j, t) in pairs {
+            if cand.active.last() != Some(&j) {
+                if !cand.active.is_empty() {
+                    cand.start.push(cand.triangles.len() as u32);
+                }
+                cand.active.push(j);
+                let spring = match history.binary_search_by_key(&labels[j as usize], |h| h.0) {
+                    Ok(k) => history[k].1,
+                    Err(_) => Vec3::ZERO,
+                };
+                cand.springs.push(spring);
+            }
+            cand.triangles.push(t);
+        }
+        if !cand.active.is_empty() {
+            cand.start.push(cand.triangles.len() as u32);
+        }
+        self.outputs.clear();
+        self.outputs.resize(cand.active.len(), MeshForce::default());
+        self.candidates = cand;
+    }
+
+    /// Translates the candidate list to a new particle order (`new_slot[old]`).
+    pub fn remap(&mut self, new_slot: &[u32]) {
+        for a in self.candidates.active.iter_mut() {
+            *a = new_slot[*a as usize];
+        }
+        // Keep `active` ascending: rebuild forced.
+        self.candidates.built_at = None;
+    }
+
+    /// Pair key of an active particle, for tests and diagnostics.
+    pub fn key_of(&self, k: usize, labels: &[u32]) -> PairKey {
+        PairKey::new(labels[self.candidates.active[k] as usize], u32::MAX)
+    }
+}
+
+/// Inputs to the mesh-contact pass of one sphere.
+#[derive(Clone, Copy, Debug)]
+pub struct SphereState {
+    pub position: Vec3,
+    pub velocity: Vec3,
+    pub spin: Vec3,
+    pub radius: Real,
+    pub mass: Real,
+}
+
+/// The sphere–mesh contact force (paper eqs. 6–9) for one sphere: returns the force record
+/// and the new tangential spring.
+pub fn mesh_force(
+    structure: &Structure,
+    triangles: &[u32],
+    s: SphereState,
+    spring: Vec3,
+    law: &ContactLaw,
+    dt: Real,
+) -> (MeshForce, Vec3) {
+    let local = s.position - structure.position;
+    let Some(c) = contact_sphere_mesh(&structure.mesh, triangles, local, s.radius) else {
+        return (MeshForce::default(), Vec3::ZERO);
+    };
+    let arm = c.point - local;
+    let v_surface = s.velocity + s.spin.cross(arm);
+    let out = law.force(ContactInput {
+        overlap: c.overlap,
+        normal: c.normal,
+        relative_velocity: v_surface - structure.velocity,
+        spring,
+        effective_mass: s.mass,
+        dt,
+    });
+    let record = MeshForce {
+        force: out.force,
+        torque: arm.cross(out.force),
+        moment_on_structure: c.point.cross(-out.force),
+        in_contact: true,
+    };
+    (record, out.spring)
+}

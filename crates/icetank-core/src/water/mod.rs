@@ -1,0 +1,96 @@
+//! Simplified hydrodynamics (SPEC §2.6): spherical-cap buoyancy, drag and drag torque per
+//! sphere; still water at z = `level`. No flow solver.
+
+use crate::math::{GRAVITY, Real, Vec3};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Water {
+    /// Density ρ_w, kg/m³ (paper: 1035).
+    pub density: Real,
+    /// Still-water level, m.
+    pub level: Real,
+    /// Vertical drag coefficient C_dv.
+    pub drag_vertical: Real,
+    /// Horizontal drag coefficient C_dh.
+    pub drag_horizontal: Real,
+    /// Rotational drag coefficient C_r.
+    pub drag_rotational: Real,
+    /// Water velocity, m/s (still water: zero).
+    pub current: Vec3,
+}
+
+impl Default for Water {
+    fn default() -> Self {
+        Water {
+            density: 1035.0,
+            level: 0.0,
+            drag_vertical: 1.0,
+            drag_horizontal: 0.5,
+            drag_rotational: 0.1,
+            current: Vec3::ZERO,
+        }
+    }
+}
+
+/// Submersion depth s ∈ [0, 2R] of a sphere whose centre is at height z above the level.
+#[inline]
+pub fn submersion(z: Real, r: Real) -> Real {
+    (r - z).clamp(0.0, 2.0 * r)
+}
+
+/// Submerged volume fraction f(s) = V_cap(s) / V_sphere = s²(3R − s) / (4R³).
+#[inline]
+pub fn submerged_fraction(s: Real, r: Real) -> Real {
+    s * s * (3.0 * r - s) / (4.0 * r * r * r)
+}
+
+/// Projected submerged areas of a sphere: (seen from below, seen from the side), m².
+#[inline]
+pub fn submerged_areas(s: Real, r: Real) -> (Real, Real) {
+    if s <= 0.0 {
+        return (0.0, 0.0);
+    }
+    let from_below = if s >= r { PI * r * r } else { PI * (2.0 * r * s - s * s) };
+    // Circular segment of height s cut from a disc of radius R.
+    let h = s.min(2.0 * r);
+    let c = ((r - h) / r).clamp(-1.0, 1.0);
+    let side = r * r * c.acos() - (r - h) * (2.0 * r * h - h * h).max(0.0).sqrt();
+    (from_below, side)
+}
+
+/// Force and moment of the water on one element.
+#[inline]
+pub fn water_load(w: &Water, position: Vec3, velocity: Vec3, spin: Vec3, radius: Real, volume: Real) -> (Vec3, Vec3) {
+    let s = submersion(position.z - w.level, radius);
+    if s <= 0.0 {
+        return (Vec3::ZERO, Vec3::ZERO);
+    }
+    let f = submerged_fraction(s, radius);
+    let buoyancy = w.density * GRAVITY * volume * f;
+    let (a_below, a_side) = submerged_areas(s, radius);
+    let u = velocity - w.current;
+    let uh = Vec3::new(u.x, u.y, 0.0);
+    let drag_h = -0.5 * w.density * w.drag_horizontal * a_side * uh.length() * uh;
+    let drag_v = -0.5 * w.density * w.drag_vertical * a_below * u.z.abs() * u.z;
+    let force = Vec3::new(drag_h.x, drag_h.y, buoyancy + drag_v);
+    let torque = -0.5 * w.drag_rotational * w.density * radius.powi(5) * spin.length() * f * spin;
+    (force, torque)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cap_fraction_limits() {
+        assert_eq!(submerged_fraction(0.0, 1.0), 0.0);
+        assert!((submerged_fraction(1.0, 1.0) - 0.5).abs() < 1e-15);
+        assert!((submerged_fraction(2.0, 1.0) - 1.0).abs() < 1e-15);
+        let (b, s) = submerged_areas(2.0, 1.0);
+        assert!((b - PI).abs() < 1e-12 && (s - PI).abs() < 1e-12);
+        let (_, s) = submerged_areas(1.0, 1.0);
+        assert!((s - PI / 2.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,753 @@
+//! The world: every particle, bond, contact, wall and structure, and the time step.
+
+use crate::bonds::{BondBreak, BondInput, BondOutput, BondParameters, Bonds, Incidence, update_bond};
+use crate::contact::geometry::{contact_sphere_plane, contact_sphere_sphere};
+use crate::contact::{
+    ContactInput, ContactLaw, damping_ratio_for_restitution, effective_mass, sphere_sphere_stiffness,
+    sphere_wall_stiffness,
+};
+use crate::math::{PairKey, Real, Vec3};
+use crate::neighbour::{CellGrid, Neighbours, cell_order};
+use crate::particles::{ParticleKind, Particles};
+use crate::structures::{MeshForce, SphereState, Structure, StructureLoad, mesh_force};
+use crate::water::{Water, water_load};
+use crate::{par_iter, par_iter_mut};
+#[cfg(feature = "parallel")]
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::time::{Duration, Instant};
+
+/// Contact properties of the ice elements (SPEC §2.3).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ContactMaterial {
+    /// Element modulus E_p, Pa (contact stiffness k_n = π E_p R / 2, walls k_w = π E_p R).
+    pub modulus: Real,
+    pub poisson: Real,
+    /// Ice–ice friction μ.
+    pub friction: Real,
+    /// Coefficient of restitution e of every contact.
+    pub restitution: Real,
+}
+
+/// A rigid plane (tank wall or floor): the half-space behind `point` along −`normal` is solid.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plane {
+    pub point: Vec3,
+    /// Unit normal pointing into the fluid/ice side.
+    pub normal: Vec3,
+    pub friction: Real,
+}
+
+/// Numerical parameters of the step, with units.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WorldParameters {
+    /// Time step Δt, s.
+    pub dt: Real,
+    /// Gravity, m/s² (−9.81 ẑ).
+    pub gravity: Vec3,
+    /// Verlet skin, m: lists are rebuilt once anything has moved half of it.
+    pub skin: Real,
+    /// Neighbour rebuilds between locality reorderings (0: never reorder).
+    pub reorder_every: u32,
+    /// Mass-proportional viscous damping c, 1/s (force −c m v): 0 in physical runs, used by
+    /// quasi-static virtual tests.
+    pub background_damping: Real,
+    /// Steps between blow-up checks.
+    pub guard_every: u64,
+    /// Largest allowed contact overlap as a fraction of the smaller radius.
+    pub max_overlap: Real,
+    /// Box particles must stay in, m (None: unbounded).
+    pub bounds: Option<(Vec3, Vec3)>,
+}
+
+impl Default for WorldParameters {
+    fn default() -> Self {
+        WorldParameters {
+            dt: 1e-5,
+            gravity: Vec3::new(0.0, 0.0, -crate::math::GRAVITY),
+            skin: 0.0,
+            reorder_every: 20,
+            background_damping: 0.0,
+            guard_every: 100,
+            max_overlap: 0.5,
+            bounds: None,
+        }
+    }
+}
+
+/// A run stopped because the state is no longer physical.
+#[derive(Clone, Debug, PartialEq, thiserror::Error, Serialize, Deserialize)]
+pub enum EngineError {
+    #[error(
+        "step {step} (t = {time:.6} s): element {label} has a non-finite {what}. Likely cause: the time step \
+         {dt:.3e} s is too large for the stiffness (critical estimate {dt_critical:.3e} s). Fix: lower run.dt or use \"auto\""
+    )]
+    NonFinite { step: u64, time: Real, label: u32, what: String, dt: Real, dt_critical: Real },
+    #[error(
+        "step {step} (t = {time:.6} s): elements {labels:?} overlap by {ratio:.2} of their radius (limit {limit:.2}). \
+         Likely cause: the time step {dt:.3e} s is too large for E_p (critical estimate {dt_critical:.3e} s), or a \
+         structure moves too fast. Fix: lower run.dt"
+    )]
+    Overlap { step: u64, time: Real, labels: (u32, u32), ratio: Real, limit: Real, dt: Real, dt_critical: Real },
+    #[error(
+        "step {step} (t = {time:.6} s): element {label} left the tank at ({x:.3}, {y:.3}, {z:.3}) m. Likely cause: \
+         an explosion of the lattice (time step too large: critical estimate {dt_critical:.3e} s) or a missing wall"
+    )]
+    Escaped { step: u64, time: Real, label: u32, x: Real, y: Real, z: Real, dt_critical: Real },
+}
+
+/// Wall-clock time spent in each phase of the step.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PhaseTimes {
+    pub neighbours: Duration,
+    pub contacts: Duration,
+    pub bonds: Duration,
+    pub mesh: Duration,
+    pub water: Duration,
+    pub integration: Duration,
+}
+
+/// The whole simulated state. Serialising it is a checkpoint.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct World {
+    pub params: WorldParameters,
+    pub bond_parameters: BondParameters,
+    pub material: ContactMaterial,
+    pub water: Option<Water>,
+    pub particles: Particles,
+    pub bonds: Bonds,
+    pub bond_incidence: Incidence,
+    pub neighbours: Neighbours,
+    pub planes: Vec<Plane>,
+    /// Tangential spring of particle i on plane p at `i * planes.len() + p`, N.
+    pub plane_springs: Vec<Vec3>,
+    pub structures: Vec<Structure>,
+    /// Simulated time, s.
+    pub time: Real,
+    pub steps: u64,
+    /// Bond failures not yet taken by a recorder.
+    pub breaks: Vec<BondBreak>,
+    /// Bonds broken since the start.
+    pub broken: usize,
+    ready: bool,
+    rebuilds_since_reorder: u32,
+    #[serde(skip)]
+    pub timings: PhaseTimes,
+}
+
+impl World {
+    pub fn new(params: WorldParameters, bond_parameters: BondParameters, material: ContactMaterial) -> Self {
+        World {
+            params,
+            bond_parameters,
+            material,
+            water: None,
+            particles: Particles::default(),
+            bonds: Bonds::default(),
+            bond_incidence: Incidence::default(),
+            neighbours: Neighbours::new(params.skin),
+            planes: Vec::new(),
+            plane_springs: Vec::new(),
+            structures: Vec::new(),
+            time: 0.0,
+            steps: 0,
+            breaks: Vec::new(),
+            broken: 0,
+            ready: false,
+            rebuilds_since_reorder: 0,
+            timings: PhaseTimes::default(),
+        }
+    }
+
+    /// Critical time-step estimate of the current state, s.
+    pub fn critical_time_step(&self) -> Real {
+        crate::integrator::critical_time_step(
+            &self.particles,
+            &self.bonds,
+            &self.bond_parameters,
+            self.material.modulus,
+        )
+    }
+
+    /// Builds lists and initial forces; called by the first `step` (or explicitly after
+    /// changing particles or bonds by hand).
+    pub fn prepare(&mut self) {
+        let n = self.particles.len();
+        if self.neighbours.skin <= 0.0 {
+            let r_max = self.particles.radii.iter().cloned().fold(0.0, f64::max);
+            self.neighbours.skin = if self.params.skin > 0.0 { self.params.skin } else { 0.2 * r_max };
+        }
+        self.plane_springs.resize(n * self.planes.len(), Vec3::ZERO);
+        self.bond_incidence = Incidence::build(n, &self.bonds.a, &self.bonds.b);
+        self.neighbours.reference.clear();
+        for s in &mut self.structures {
+            s.candidates.built_at = None;
+        }
+        self.update_neighbours();
+        self.compute_forces();
+        self.ready = true;
+    }
+
+    /// Advances one step Δt (STYLE "The step"; crate docs list the phases).
+    pub fn step(&mut self) -> Result<(), EngineError> {
+        if !self.ready {
+            self.prepare();
+        }
+        let t0 = Instant::now();
+        self.kick_and_drift();
+        self.move_structures();
+        self.timings.integration += t0.elapsed();
+        let t1 = Instant::now();
+        self.update_neighbours();
+        self.timings.neighbours += t1.elapsed();
+        self.compute_forces();
+        let t2 = Instant::now();
+        self.kick();
+        self.timings.integration += t2.elapsed();
+        self.time += self.params.dt;
+        self.steps += 1;
+        if self.steps.is_multiple_of(self.params.guard_every.max(1)) { self.check() } else { Ok(()) }
+    }
+
+    /// Advances `n` steps, stopping at the first error.
+    pub fn run_steps(&mut self, n: u64) -> Result<(), EngineError> {
+        for _ in 0..n {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    fn kick_and_drift(&mut self) {
+        let half = 0.5 * self.params.dt;
+        let dt = self.params.dt;
+        let p = &mut self.particles;
+        par_iter_mut!(p.positions)
+            .zip(par_iter_mut!(p.velocities))
+            .zip(par_iter_mut!(p.angular_velocities))
+            .enumerate()
+            .for_each(|(i, ((x, v), w))| match p.kinds[i] {
+                ParticleKind::Free => {
+                    *v += p.forces[i] * (half / p.masses[i]);
+                    *w += p.torques[i] * (half / p.inertias[i]);
+                    *x += *v * dt;
+                }
+                ParticleKind::Prescribed => *x += *v * dt,
+                ParticleKind::Clamped => {
+                    *v = Vec3::ZERO;
+                    *w = Vec3::ZERO;
+                }
+            });
+    }
+
+    fn kick(&mut self) {
+        let half = 0.5 * self.params.dt;
+        let p = &mut self.particles;
+        par_iter_mut!(p.velocities).zip(par_iter_mut!(p.angular_velocities)).enumerate().for_each(|(i, (v, w))| {
+            if p.kinds[i] == ParticleKind::Free {
+                *v += p.forces[i] * (half / p.masses[i]);
+                *w += p.torques[i] * (half / p.inertias[i]);
+            }
+        });
+    }
+
+    fn move_structures(&mut self) {
+        for s in &mut self.structures {
+            s.advance(self.time, self.params.dt);
+        }
+    }
+
+    /// Rebuilds the contact list when anything moved more than half the skin (reordering
+    /// particles by cell every `reorder_every` rebuilds), and the triangle candidates of
+    /// structures that moved.
+    fn update_neighbours(&mut self) {
+        let skin = self.neighbours.skin;
+        if self.neighbours.needs_rebuild(&self.particles.positions) {
+            if self.params.reorder_every > 0 && self.rebuilds_since_reorder.is_multiple_of(self.params.reorder_every) {
+                self.reorder();
+            }
+            self.rebuilds_since_reorder += 1;
+            self.neighbours.rebuild(&self.particles, &self.bonds, &self.bond_incidence);
+            for s in &mut self.structures {
+                s.candidates.built_at = None;
+            }
+        }
+        let p = &self.particles;
+        for s in &mut self.structures {
+            if s.needs_candidates(skin) {
+                s.find_candidates(&self.neighbours.grid, &p.positions, &p.radii, &p.labels, 2.0 * skin);
+            }
+        }
+    }
+
+    /// Sorts particles by grid cell for memory locality and remaps every slot reference.
+    fn reorder(&mut self) {
+        let r_max = self.particles.radii.iter().cloned().fold(0.0, f64::max);
+        let grid = CellGrid::build(&self.particles.positions, 2.0 * r_max + self.neighbours.skin);
+        let order = cell_order(&grid, &self.particles.positions);
+        let mut new_slot = vec![0u32; order.len()];
+        for (k, &o) in order.iter().enumerate() {
+            new_slot[o as usize] = k as u32;
+        }
+        self.particles.permute(&order);
+        let np = self.planes.len();
+        if np > 0 {
+            let old = std::mem::take(&mut self.plane_springs);
+            self.plane_springs =
+                order.iter().flat_map(|&o| old[o as usize * np..(o as usize + 1) * np].iter().copied()).collect();
+        }
+        self.bonds.remap(&new_slot);
+        self.bond_incidence = Incidence::build(self.particles.len(), &self.bonds.a, &self.bonds.b);
+        self.neighbours.remap(&new_slot);
+        for s in &mut self.structures {
+            s.remap(&new_slot);
+        }
+    }
+
+    fn compute_forces(&mut self) {
+        let t = Instant::now();
+        self.sphere_contacts();
+        self.timings.contacts += t.elapsed();
+        let t = Instant::now();
+        self.bond_pass();
+        self.timings.bonds += t.elapsed();
+        let t = Instant::now();
+        self.gather_forces();
+        self.timings.integration += t.elapsed();
+        let t = Instant::now();
+        self.water_forces();
+        self.timings.water += t.elapsed();
+        let t = Instant::now();
+        self.mesh_contacts();
+        self.timings.mesh += t.elapsed();
+    }
+
+    /// Mass seen by a contact: infinite for clamped and prescribed elements.
+    #[inline]
+    fn dynamic_mass(p: &Particles, i: usize) -> Real {
+        if p.kinds[i] == ParticleKind::Free { p.masses[i] } else { f64::INFINITY }
+    }
+
+    /// Effective mass and moment of inertia of a pair as its damping sees them; a pair of
+    /// which neither element is free uses the elements' own masses (the forces are ignored,
+    /// but must stay finite).
+    #[inline]
+    fn pair_inertia(p: &Particles, i: usize, j: usize) -> (Real, Real) {
+        let free = |k: usize| p.kinds[k] == ParticleKind::Free;
+        if free(i) || free(j) {
+            let m = |k: usize| if free(k) { p.masses[k] } else { f64::INFINITY };
+            let q = |k: usize| if free(k) { p.inertias[k] } else { f64::INFINITY };
+            (effective_mass(m(i), m(j)), effective_mass(q(i), q(j)))
+        } else {
+            (effective_mass(p.masses[i], p.masses[j]), effective_mass(p.inertias[i], p.inertias[j]))
+        }
+    }
+
+    fn contact_law(&self, kn: Real, friction: Real) -> ContactLaw {
+        ContactLaw {
+            normal_stiffness: kn,
+            tangential_stiffness: kn / (2.0 * (1.0 + self.material.poisson)),
+            damping_ratio: damping_ratio_for_restitution(self.material.restitution),
+            friction,
+        }
+    }
+
+    /// Unbonded sphere–sphere contacts, one pair per slot of the contact list.
+    fn sphere_contacts(&mut self) {
+        let p = &self.particles;
+        let m = self.material;
+        let zeta = damping_ratio_for_restitution(m.restitution);
+        let dt = self.params.dt;
+        let c = &mut self.neighbours.contacts;
+        let (a, b) = (&c.a, &c.b);
+        par_iter_mut!(c.springs).zip(par_iter_mut!(c.outputs)).enumerate().for_each(|(k, (spring, out))| {
+            let (i, j) = (a[k] as usize, b[k] as usize);
+            let (pi, pj) = (p.positions[i], p.positions[j]);
+            let (ri, rj) = (p.radii[i], p.radii[j]);
+            let Some((overlap, n_ab, _)) = contact_sphere_sphere(pi, ri, pj, rj) else {
+                *spring = Vec3::ZERO;
+                *out = BondOutput::default();
+                return;
+            };
+            let xc = pi + n_ab * (ri - 0.5 * overlap);
+            let vi = p.velocities[i] + p.angular_velocities[i].cross(xc - pi);
+            let vj = p.velocities[j] + p.angular_velocities[j].cross(xc - pj);
+            let kn = sphere_sphere_stiffness(m.modulus, ri, rj);
+            let law = ContactLaw {
+                normal_stiffness: kn,
+                tangential_stiffness: kn / (2.0 * (1.0 + m.poisson)),
+                damping_ratio: zeta,
+                friction: m.friction,
+            };
+            let res = law.force(ContactInput {
+                overlap,
+                normal: -n_ab,
+                relative_velocity: vi - vj,
+                spring: *spring,
+                effective_mass: Self::pair_inertia(p, i, j).0,
+                dt,
+            });
+            *spring = res.spring;
+            *out = BondOutput { force_on_a: res.force, torque_on_a: (xc - pi).cross(res.force) };
+        });
+    }
+
+    /// Bond update and failure; failures are logged and the pair joins the contact list.
+    fn bond_pass(&mut self) {
+        const CHUNK: usize = 1024;
+        let p = &self.particles;
+        let bp = self.bond_parameters;
+        let dt = self.params.dt;
+        let time = self.time;
+        let bonds = &mut self.bonds;
+        let (a, b, rest) = (&bonds.a, &bonds.b, &bonds.rest_lengths);
+        let chunk_pass = |(ci, (states, outputs)): (usize, (&mut [crate::bonds::BondState], &mut [BondOutput]))| {
+            let mut broke: Vec<(usize, BondBreak)> = Vec::new();
+            for (o, (s, out)) in states.iter_mut().zip(outputs.iter_mut()).enumerate() {
+                if !s.intact {
+                    continue;
+                }
+                let k = ci * CHUNK + o;
+                let (i, j) = (a[k] as usize, b[k] as usize);
+                let u = update_bond(
+                    &bp,
+                    *s,
+                    BondInput {
+                        pa: p.positions[i],
+                        pb: p.positions[j],
+                        va: p.velocities[i],
+                        vb: p.velocities[j],
+                        wa: p.angular_velocities[i],
+                        wb: p.angular_velocities[j],
+                        ra: p.radii[i],
+                        rb: p.radii[j],
+                        mass: Self::pair_inertia(p, i, j).0,
+                        inertia: Self::pair_inertia(p, i, j).1,
+                        rest_length: rest[k],
+                        dt,
+                    },
+                );
+                *s = u.state;
+                *out = u.output;
+                if let Some((mode, sigma, tau)) = u.failure {
+                    broke.push((
+                        k,
+                        BondBreak {
+                            time,
+                            labels: (p.labels[i], p.labels[j]),
+                            position: u.centre,
+                            mode,
+                            normal_stress: sigma,
+                            shear_stress: tau,
+                        },
+                    ));
+                }
+            }
+            broke
+        };
+        #[cfg(feature = "parallel")]
+        let broke: Vec<Vec<(usize, BondBreak)>> = {
+            use rayon::prelude::*;
+            bonds
+                .states
+                .par_chunks_mut(CHUNK)
+                .zip(bonds.outputs.par_chunks_mut(CHUNK))
+                .enumerate()
+                .map(chunk_pass)
+                .collect()
+        };
+        #[cfg(not(feature = "parallel"))]
+        let broke: Vec<Vec<(usize, BondBreak)>> =
+            bonds.states.chunks_mut(CHUNK).zip(bonds.outputs.chunks_mut(CHUNK)).enumerate().map(chunk_pass).collect();
+        let mut any = false;
+        for (k, event) in broke.into_iter().flatten() {
+            any = true;
+            self.bonds.intact_count -= 1;
+            self.broken += 1;
+            self.neighbours.contacts.push_broken_bond(self.bonds.a[k], self.bonds.b[k]);
+            self.breaks.push(event);
+        }
+        if any {
+            self.neighbours.contacts.rebuild_incidence(self.particles.len());
+        }
+    }
+
+    /// Per-particle sum of gravity, applied loads, damping, walls, bonds and contacts, each
+    /// particle gathering its own entries in a fixed order.
+    fn gather_forces(&mut self) {
+        let mut forces = std::mem::take(&mut self.particles.forces);
+        let mut torques = std::mem::take(&mut self.particles.torques);
+        let mut plane_springs = std::mem::take(&mut self.plane_springs);
+        let p = &self.particles;
+        let g = self.params.gravity;
+        let damping = self.params.background_damping;
+        let dt = self.params.dt;
+        let bonds = &self.bonds;
+        let bond_inc = &self.bond_incidence;
+        let contacts = &self.neighbours.contacts;
+        let planes = &self.planes;
+        let np = planes.len();
+        let m = self.material;
+        let zeta = damping_ratio_for_restitution(m.restitution);
+        let gather = |i: usize, force: &mut Vec3, torque: &mut Vec3, springs: &mut [Vec3]| {
+            let mut f = p.masses[i] * g + p.external_forces[i] - p.velocities[i] * (damping * p.masses[i]);
+            let mut t = Vec3::ZERO;
+            let pos = &p.positions;
+            for &e in bond_inc.of(i) {
+                let k = (e >> 1) as usize;
+                let o = &bonds.outputs[k];
+                if e & 1 == 0 {
+                    f += o.force_on_a;
+                    t += o.torque_on_a;
+                } else {
+                    let d = pos[bonds.b[k] as usize] - pos[bonds.a[k] as usize];
+                    f -= o.force_on_a;
+                    t += d.cross(o.force_on_a) - o.torque_on_a;
+                }
+            }
+            for &e in contacts.incidence.of(i) {
+                let k = (e >> 1) as usize;
+                let o = &contacts.outputs[k];
+                if e & 1 == 0 {
+                    f += o.force_on_a;
+                    t += o.torque_on_a;
+                } else {
+                    let d = pos[contacts.b[k] as usize] - pos[contacts.a[k] as usize];
+                    f -= o.force_on_a;
+                    t += d.cross(o.force_on_a) - o.torque_on_a;
+                }
+            }
+            for (pl, spring) in planes.iter().zip(springs.iter_mut()) {
+                let r = p.radii[i];
+                match contact_sphere_plane(pos[i], r, pl.point, pl.normal) {
+                    None => *spring = Vec3::ZERO,
+                    Some((overlap, dist)) => {
+                        let arm = -pl.normal * dist;
+                        let kn = sphere_wall_stiffness(m.modulus, r);
+                        let law = ContactLaw {
+                            normal_stiffness: kn,
+                            tangential_stiffness: kn / (2.0 * (1.0 + m.poisson)),
+                            damping_ratio: zeta,
+                            friction: pl.friction,
+                        };
+                        let res = law.force(ContactInput {
+                            overlap,
+                            normal: pl.normal,
+                            relative_velocity: p.velocities[i] + p.angular_velocities[i].cross(arm),
+                            spring: *spring,
+                            effective_mass: Self::dynamic_mass(p, i).min(p.masses[i]),
+                            dt,
+                        });
+                        *spring = res.spring;
+                        f += res.force;
+                        t += arm.cross(res.force);
+                    }
+                }
+            }
+            *force = f;
+            *torque = t;
+        };
+        if np == 0 {
+            par_iter_mut!(forces)
+                .zip(par_iter_mut!(torques))
+                .enumerate()
+                .for_each(|(i, (f, t))| gather(i, f, t, &mut []));
+        } else {
+            #[cfg(feature = "parallel")]
+            {
+                use rayon::prelude::*;
+                forces
+                    .par_iter_mut()
+                    .zip(torques.par_iter_mut())
+                    .zip(plane_springs.par_chunks_mut(np))
+                    .enumerate()
+                    .with_min_len(256)
+                    .for_each(|(i, ((f, t), s))| gather(i, f, t, s));
+            }
+            #[cfg(not(feature = "parallel"))]
+            forces
+                .iter_mut()
+                .zip(torques.iter_mut())
+                .zip(plane_springs.chunks_mut(np))
+                .enumerate()
+                .for_each(|(i, ((f, t), s))| gather(i, f, t, s));
+        }
+        self.plane_springs = plane_springs;
+        self.particles.forces = forces;
+        self.particles.torques = torques;
+    }
+
+    fn water_forces(&mut self) {
+        let Some(w) = self.water else { return };
+        let p = &mut self.particles;
+        let (pos, vel, spin, radii, vol) = (&p.positions, &p.velocities, &p.angular_velocities, &p.radii, &p.volumes);
+        par_iter_mut!(p.forces).zip(par_iter_mut!(p.torques)).enumerate().for_each(|(i, (f, t))| {
+            let (wf, wt) = water_load(&w, pos[i], vel[i], spin[i], radii[i], vol[i]);
+            *f += wf;
+            *t += wt;
+        });
+    }
+
+    /// Sphere–mesh contacts per structure: forces into an ordered buffer, then added to the
+    /// spheres and summed into the structure load in a fixed order.
+    fn mesh_contacts(&mut self) {
+        let dt = self.params.dt;
+        for si in 0..self.structures.len() {
+            let friction = self.structures[si].friction;
+            let law_for = |r: Real| self.contact_law(sphere_wall_stiffness(self.material.modulus, r), friction);
+            let s = &self.structures[si];
+            let p = &self.particles;
+            let cand = &s.candidates;
+            let mut outputs = vec![MeshForce::default(); cand.active.len()];
+            let mut springs = cand.springs.clone();
+            par_iter_mut!(outputs).zip(par_iter_mut!(springs)).enumerate().for_each(|(k, (out, spring))| {
+                let i = cand.active[k] as usize;
+                let tris = &cand.triangles[cand.start[k] as usize..cand.start[k + 1] as usize];
+                let state = SphereState {
+                    position: p.positions[i],
+                    velocity: p.velocities[i],
+                    spin: p.angular_velocities[i],
+                    radius: p.radii[i],
+                    mass: Self::dynamic_mass(p, i).min(p.masses[i]),
+                };
+                let (o, sp) = mesh_force(s, tris, state, *spring, &law_for(p.radii[i]), dt);
+                *out = o;
+                *spring = sp;
+            });
+            let mut load = StructureLoad::default();
+            let active = &self.structures[si].candidates.active;
+            for (k, o) in outputs.iter().enumerate() {
+                if o.in_contact {
+                    let i = active[k] as usize;
+                    self.particles.forces[i] += o.force;
+                    self.particles.torques[i] += o.torque;
+                    load.force -= o.force;
+                    load.moment += o.moment_on_structure;
+                    load.contacts += 1;
+                }
+            }
+            let s = &mut self.structures[si];
+            s.candidates.springs = springs;
+            s.outputs = outputs;
+            s.load = load;
+        }
+    }
+
+    /// Blow-up guards: non-finite state, excessive overlap, particles out of bounds.
+    pub fn check(&self) -> Result<(), EngineError> {
+        let p = &self.particles;
+        let dt_critical = self.critical_time_step();
+        let bad = par_iter!(p.positions)
+            .zip(par_iter!(p.velocities))
+            .zip(par_iter!(p.angular_velocities))
+            .position_first_compat(|((x, v), w)| !(x.is_finite() && v.is_finite() && w.is_finite()));
+        if let Some(i) = bad {
+            let what = if !p.positions[i].is_finite() {
+                "position"
+            } else if !p.velocities[i].is_finite() {
+                "velocity"
+            } else {
+                "angular velocity"
+            };
+            return Err(EngineError::NonFinite {
+                step: self.steps,
+                time: self.time,
+                label: p.labels[i],
+                what: what.into(),
+                dt: self.params.dt,
+                dt_critical,
+            });
+        }
+        let c = &self.neighbours.contacts;
+        let mut worst = (0.0, 0usize);
+        for k in 0..c.len() {
+            let (i, j) = (c.a[k] as usize, c.b[k] as usize);
+            let rmin = p.radii[i].min(p.radii[j]);
+            let overlap = p.radii[i] + p.radii[j] - p.positions[i].distance(p.positions[j]);
+            if overlap / rmin > worst.0 {
+                worst = (overlap / rmin, k);
+            }
+        }
+        if worst.0 > self.params.max_overlap {
+            let k = worst.1;
+            return Err(EngineError::Overlap {
+                step: self.steps,
+                time: self.time,
+                labels: (p.labels[c.a[k] as usize], p.labels[c.b[k] as usize]),
+                ratio: worst.0,
+                limit: self.params.max_overlap,
+                dt: self.params.dt,
+                dt_critical,
+            });
+        }
+        if let Some((lo, hi)) = self.params.bounds
+            && let Some(i) = (0..p.len()).find(|&i| !(p.positions[i].cmpge(lo).all() && p.positions[i].cmple(hi).all()))
+        {
+            let x = p.positions[i];
+            return Err(EngineError::Escaped {
+                step: self.steps,
+                time: self.time,
+                label: p.labels[i],
+                x: x.x,
+                y: x.y,
+                z: x.z,
+                dt_critical,
+            });
+        }
+        Ok(())
+    }
+
+    /// Kinetic energy plus the elastic energy stored in intact bonds, J (no gravity, contact
+    /// or water terms: for conservation checks of bonded lattices).
+    pub fn lattice_energy(&self) -> Real {
+        let p = &self.particles;
+        let b = &self.bonds;
+        let bp = &self.bond_parameters;
+        p.kinetic_energy()
+            + crate::parallel::sum_indexed(b.len(), 0.0, |k| {
+                crate::bonds::bond_energy(
+                    bp,
+                    &b.states[k],
+                    p.radii[b.a[k] as usize],
+                    p.radii[b.b[k] as usize],
+                    b.rest_lengths[k],
+                )
+            })
+    }
+
+    /// Slot of each stable label.
+    pub fn slot_of_label(&self, label: u32) -> Option<usize> {
+        self.particles.labels.iter().position(|&l| l == label)
+    }
+
+    /// Contact key helper for tests: the pair of two slots.
+    pub fn pair_key(&self, i: usize, j: usize) -> PairKey {
+        PairKey::new(self.particles.labels[i], self.particles.labels[j])
+    }
+
+    /// Takes the bond failures logged since the last call.
+    pub fn take_breaks(&mut self) -> Vec<BondBreak> {
+        std::mem::take(&mut self.breaks)
+    }
+}
+
+/// `position_first` for both rayon and std iterators.
+trait PositionFirstCompat: Sized {
+    type Item;
+    fn position_first_compat<F: Fn(Self::Item) -> bool + Sync + Send>(self, f: F) -> Option<usize>;
+}
+
+#[cfg(feature = "parallel")]
+impl<I: rayon::iter::IndexedParallelIterator> PositionFirstCompat for I {
+    type Item = I::Item;
+    fn position_first_compat<F: Fn(Self::Item) -> bool + Sync + Send>(self, f: F) -> Option<usize> {
+        self.position_first(f)
+    }
+}
+
+#[cfg(not(feature = "parallel"))]
+impl<I: Iterator> PositionFirstCompat for I {
+    type Item = I::Item;
+    fn position_first_compat<F: Fn(Self::Item) -> bool + Sync + Send>(mut self, f: F) -> Option<usize> {
+        self.position(f)
+    }
+}

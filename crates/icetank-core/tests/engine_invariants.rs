@@ -1,0 +1,125 @@
+//! Invariants of the engine: action–reaction, the reference state, thread-count determinism.
+
+mod common;
+
+use common::*;
+use icetank_core::lattice::{add_bonded_sites, hcp_cells};
+use icetank_core::particles::ParticleKind;
+use icetank_core::structures::{Motion, Structure, shapes};
+use icetank_core::water::Water;
+use icetank_core::{Plane, Vec3, World};
+use proptest::prelude::*;
+
+/// Sum of forces and of moments about the origin over all particles.
+fn resultants(w: &World) -> (Vec3, Vec3) {
+    let p = &w.particles;
+    let mut f = Vec3::ZERO;
+    let mut m = Vec3::ZERO;
+    for i in 0..p.len() {
+        f += p.forces[i];
+        m += p.torques[i] + p.positions[i].cross(p.forces[i]);
+    }
+    (f, m)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// A bonded pair and an unbonded touching pair, in random relative motion: the internal
+    /// forces and moments sum to zero to rounding (Newton's third law, angular momentum).
+    #[test]
+    fn pair_forces_obey_action_reaction(
+        dx in -2e-4f64..2e-4, dy in -2e-4f64..2e-4, dz in -2e-4f64..2e-4,
+        v in prop::array::uniform3(-0.05f64..0.05),
+        wa in prop::array::uniform3(-5.0f64..5.0),
+        wb in prop::array::uniform3(-5.0f64..5.0),
+        bonded in any::<bool>(),
+    ) {
+        let r = 0.01;
+        let mut w = world(1e-5, Vec3::ZERO, 1e12, 0.3, 0.5);
+        let a = sphere(&mut w, Vec3::ZERO, r, ParticleKind::Free);
+        let b = sphere(&mut w, Vec3::new(2.0 * r - 1e-4 + dx, dy, dz), r, ParticleKind::Free);
+        if bonded {
+            let d = w.particles.positions[b].length();
+            w.bonds.push(a as u32, b as u32, d);
+        }
+        w.particles.velocities[b] = Vec3::from_array(v);
+        w.particles.angular_velocities[a] = Vec3::from_array(wa);
+        w.particles.angular_velocities[b] = Vec3::from_array(wb);
+        for _ in 0..20 {
+            w.step().unwrap();
+            let (f, m) = resultants(&w);
+            let scale = w.particles.forces[0].length().max(1e-9);
+            prop_assert!(f.length() <= 1e-12 * scale, "net force {f}");
+            prop_assert!(m.length() <= 1e-10 * scale * r, "net moment {m}");
+        }
+    }
+}
+
+fn sheet_world(threads_note: &str) -> World {
+    let _ = threads_note;
+    let r = 0.01;
+    let mut w = world(2e-5, Vec3::new(0.0, 0.0, -9.81), 30e3, 0.2, 0.3);
+    w.bond_parameters.damping_ratio = 0.05;
+    w.water = Some(Water::default());
+    w.planes.push(Plane { point: Vec3::new(0.0, 0.0, -0.5), normal: Vec3::Z, friction: 0.3 });
+    let sites = hcp_cells(24, 8, r, 3);
+    let rep = add_bonded_sites(&mut w.particles, &mut w.bonds, &sites, r, 3, 920.0, 0.0, Vec3::new(0.0, 0.0, -0.04), 0);
+    assert!(rep.n_particles > 1000, "multi-chunk passes");
+    // Clamp the far end; strike the near edge with a fast cylinder.
+    for i in 0..w.particles.len() {
+        if w.particles.positions[i].x > 0.44 {
+            w.particles.kinds[i] = ParticleKind::Clamped;
+        }
+    }
+    let mesh = shapes::cylinder(0.06, -0.1, 0.1, 24);
+    let motion = Motion::Tow { velocity: Vec3::new(2.0, 0.0, 0.0), start: 0.0, ramp: 0.0 };
+    w.structures.push(Structure::new("striker", mesh, Vec3::new(-0.035, 0.14, 0.0), motion, 0.15));
+    w.params.reorder_every = 3;
+    w
+}
+
+#[test]
+fn reference_state_carries_no_bond_force() {
+    let mut w = sheet_world("");
+    w.params.gravity = Vec3::ZERO;
+    w.water = None;
+    w.prepare();
+    for o in &w.bonds.outputs {
+        assert_eq!(o.force_on_a, Vec3::ZERO);
+        assert_eq!(o.torque_on_a, Vec3::ZERO);
+    }
+    assert!(w.particles.forces.iter().all(|f| *f == Vec3::ZERO));
+}
+
+#[test]
+fn struck_sheet_is_bit_identical_for_one_and_two_threads() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut w = sheet_world("");
+            w.run_steps(2_000).unwrap();
+            w
+        })
+    };
+    let one = run(1);
+    let two = run(2);
+    assert!(one.broken > 0, "the strike breaks bonds");
+    assert!(one.structures[0].load.force.x < 0.0 || one.broken > 0);
+    assert!(one.neighbours.builds > 1, "lists were rebuilt (and reordered) during the run");
+    let bits = |w: &World| -> Vec<u64> {
+        let p = &w.particles;
+        (0..p.len())
+            .flat_map(|i| {
+                let (x, v, o) = (p.positions[i], p.velocities[i], p.angular_velocities[i]);
+                [x.x, x.y, x.z, v.x, v.y, v.z, o.x, o.y, o.z, p.labels[i] as f64].map(f64::to_bits)
+            })
+            .collect()
+    };
+    assert_eq!(bits(&one), bits(&two));
+    assert_eq!(one.broken, two.broken);
+    assert_eq!(
+        one.structures[0].load.force.to_array().map(f64::to_bits),
+        two.structures[0].load.force.to_array().map(f64::to_bits)
+    );
+}
