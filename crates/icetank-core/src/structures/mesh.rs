@@ -58,6 +58,10 @@ pub struct TriMesh {
     pub edges: Vec<[u32; 2]>,
     /// Edge k of a triangle joins its vertices k and (k+1) % 3.
     pub triangle_edges: Vec<[u32; 3]>,
+    /// Triangles sharing each edge.
+    pub edge_valence: Vec<u8>,
+    /// Triangles sharing each vertex.
+    pub vertex_valence: Vec<u16>,
     /// Closed, manifold and consistently wound: faces use signed distances.
     pub closed: bool,
 }
@@ -137,6 +141,13 @@ impl TriMesh {
         }
         half.sort();
         self.edges.clear();
+        self.edge_valence.clear();
+        self.vertex_valence = vec![0; self.vertices.len()];
+        for tri in &self.triangles {
+            for &v in tri {
+                self.vertex_valence[v as usize] = self.vertex_valence[v as usize].saturating_add(1);
+            }
+        }
         self.triangle_edges = vec![[0; 3]; self.triangles.len()];
         let mut open = 0usize;
         let mut first_open = None;
@@ -150,6 +161,7 @@ impl TriMesh {
             }
             let e = self.edges.len() as u32;
             self.edges.push(half[i].0);
+            self.edge_valence.push((j - i).min(255) as u8);
             for h in &half[i..j] {
                 self.triangle_edges[h.1][h.2 as usize] = e;
             }

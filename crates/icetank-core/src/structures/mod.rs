@@ -6,7 +6,7 @@ pub mod shapes;
 
 use crate::contact::geometry::{TriangleFeature, closest_point_triangle};
 use crate::contact::{ContactInput, ContactLaw};
-use crate::math::{PairKey, Real, Vec3};
+use crate::math::{Real, Vec3};
 use crate::neighbour::CellGrid;
 use mesh::TriMesh;
 use serde::{Deserialize, Serialize};
@@ -124,6 +124,8 @@ struct FeatureContact {
     point: Vec3,
     triangle: u32,
     feature: TriangleFeature,
+    /// Triangle, edge or vertex id of the feature.
+    id: u32,
 }
 
 /// Most feature contacts one sphere can have with one mesh; more are ignored (a sphere would
@@ -144,14 +146,28 @@ pub struct MeshContact {
 }
 
 /// Contact of a sphere (body-frame centre `p`, radius `r`) with candidate triangles of a mesh
-/// (SPEC §2.5). Every triangle gives its closest point and feature. Face contacts use the
-/// signed distance along the face normal on a closed mesh. Edges and vertices are counted
-/// once (de-duplicated by feature id), an edge not at all if a triangle it bounds has a face
-/// contact, a vertex not if a triangle or an accepted edge around it has: a sphere on a shared
-/// edge or vertex gets exactly one contact. The accepted contacts combine into one resultant
-/// so one tangential history serves the sphere as it moves across triangles.
+/// (SPEC §2.5). Every triangle gives its closest point and feature; a feature contact counts
+/// only where the distance to the mesh has a local minimum, so a sphere on a shared edge or
+/// vertex, or on a finely faceted convex surface, gets exactly one contact:
+/// - a face contact always counts (on a closed mesh with the signed distance along the face
+///   normal, so a sphere that crossed the plane is pushed back out);
+/// - an edge contact counts once, and only when every triangle sharing the edge reports that
+///   edge (otherwise one of them holds a closer point);
+/// - a vertex contact likewise, when every triangle around the vertex reports it.
+///
+/// Should rounding leave no feature accepted, the deepest one is used. Several accepted
+/// contacts (a sphere in a concave corner) combine into one resultant, so one tangential
+/// history serves the sphere as it moves across triangles.
 pub fn contact_sphere_mesh(mesh: &TriMesh, triangles: &[u32], p: Vec3, r: Real) -> Option<MeshContact> {
-    let mut found: [Option<FeatureContact>; MAX_FEATURES] = [None; MAX_FEATURES];
+    let dummy = FeatureContact {
+        overlap: 0.0,
+        normal: Vec3::ZERO,
+        point: Vec3::ZERO,
+        triangle: 0,
+        feature: TriangleFeature::Face,
+        id: 0,
+    };
+    let mut found = [dummy; MAX_FEATURES];
     let mut n = 0usize;
     for &t in triangles {
         let tri = &mesh.triangles[t as usize];
@@ -176,69 +192,59 @@ pub fn contact_sphere_mesh(mesh: &TriMesh, triangles: &[u32], p: Vec3, r: Real) 
         if let Some((overlap, normal)) = contact
             && n < MAX_FEATURES
         {
-            found[n] = Some(FeatureContact { overlap, normal, point: q, triangle: t, feature });
+            let id = match feature {
+                TriangleFeature::Face => t,
+                TriangleFeature::Edge(k) => mesh.triangle_edges[t as usize][k as usize],
+                TriangleFeature::Vertex(k) => tri[k as usize],
+            };
+            found[n] = FeatureContact { overlap, normal, point: q, triangle: t, feature, id };
             n += 1;
         }
     }
     if n == 0 {
         return None;
     }
-    let found: Vec<FeatureContact> = found[..n].iter().flatten().copied().collect::<Vec<_>>();
-    let edge_of = |c: &FeatureContact| -> Option<u32> {
-        match c.feature {
-            TriangleFeature::Edge(k) => Some(mesh.triangle_edges[c.triangle as usize][k as usize]),
-            _ => None,
-        }
+    let found = &mut found[..n];
+    // Group equal features together: faces first, then edges, then vertices, by id.
+    let rank = |c: &FeatureContact| match c.feature {
+        TriangleFeature::Face => 0u8,
+        TriangleFeature::Edge(_) => 1,
+        TriangleFeature::Vertex(_) => 2,
     };
-    let vertex_of = |c: &FeatureContact| -> Option<u32> {
-        match c.feature {
-            TriangleFeature::Vertex(k) => Some(mesh.triangles[c.triangle as usize][k as usize]),
-            _ => None,
-        }
-    };
-    let faces =
-        |pred: &dyn Fn(u32) -> bool| found.iter().any(|c| c.feature == TriangleFeature::Face && pred(c.triangle));
+    found.sort_unstable_by_key(|c| (rank(c), c.id, c.triangle));
     let mut sum = Vec3::ZERO;
     let mut point = Vec3::ZERO;
     let mut weight = 0.0;
     let mut count = 0u32;
-    let mut accept = |c: &FeatureContact| {
-        sum += c.normal * c.overlap;
-        point += c.point * c.overlap;
-        weight += c.overlap;
-        count += 1;
-    };
-    let accepted_edges: Vec<u32> = {
-        let mut e: Vec<u32> = found
-            .iter()
-            .filter_map(|c| edge_of(c).filter(|&e| !faces(&|t| mesh.triangle_edges[t as usize].contains(&e))))
-            .collect();
-        e.sort_unstable();
-        e.dedup();
-        e
-    };
-    let mut used_edges: Vec<u32> = Vec::new();
-    let mut used_vertices: Vec<u32> = Vec::new();
-    for c in &found {
-        match c.feature {
-            TriangleFeature::Face => accept(c),
-            TriangleFeature::Edge(_) => {
-                let e = edge_of(c).unwrap_or(u32::MAX);
-                if accepted_edges.binary_search(&e).is_ok() && !used_edges.contains(&e) {
-                    used_edges.push(e);
-                    accept(c);
-                }
-            }
-            TriangleFeature::Vertex(_) => {
-                let v = vertex_of(c).unwrap_or(u32::MAX);
-                let near_face = faces(&|t| mesh.triangles[t as usize].contains(&v));
-                let near_edge = accepted_edges.iter().any(|&e| mesh.edges[e as usize].contains(&v));
-                if !near_face && !near_edge && !used_vertices.contains(&v) {
-                    used_vertices.push(v);
-                    accept(c);
-                }
-            }
+    let mut k = 0;
+    while k < n {
+        let mut j = k + 1;
+        while j < n && rank(&found[j]) == rank(&found[k]) && found[j].id == found[k].id {
+            j += 1;
         }
+        let c = &found[k];
+        let reports = (j - k) as u32;
+        let minimum = match c.feature {
+            TriangleFeature::Face => true,
+            TriangleFeature::Edge(_) => reports == mesh.edge_valence[c.id as usize] as u32,
+            TriangleFeature::Vertex(_) => reports == mesh.vertex_valence[c.id as usize] as u32,
+        };
+        if minimum {
+            sum += c.normal * c.overlap;
+            point += c.point * c.overlap;
+            weight += c.overlap;
+            count += 1;
+        }
+        k = j;
+    }
+    if count == 0 {
+        let deepest = found.iter().fold(found[0], |a, c| if c.overlap > a.overlap { *c } else { a });
+        return Some(MeshContact {
+            overlap: deepest.overlap,
+            normal: deepest.normal,
+            point: deepest.point,
+            features: 1,
+        });
     }
     let overlap = sum.length();
     if overlap <= 0.0 || weight <= 0.0 {
@@ -348,11 +354,6 @@ impl Structure {
         }
         // Keep `active` ascending: rebuild forced.
         self.candidates.built_at = None;
-    }
-
-    /// Pair key of an active particle, for tests and diagnostics.
-    pub fn key_of(&self, k: usize, labels: &[u32]) -> PairKey {
-        PairKey::new(labels[self.candidates.active[k] as usize], u32::MAX)
     }
 }
 
