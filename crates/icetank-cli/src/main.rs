@@ -1,1 +1,402 @@
-fn main() {}
+//! `icetank`: the numerical ice tank on the command line. Thin: parsing, progress, exit codes.
+//! Exit codes: 0 done, 1 the run failed, 2 bad input.
+
+mod bench;
+mod calibrate;
+mod families;
+
+use clap::{Args, Parser, Subcommand};
+use icetank_io::build::{Built, build};
+use icetank_io::case::{LoadedCase, load_case};
+use icetank_io::checkpoint::Interval;
+use icetank_io::runner::{Progress, RunError, RunOptions, RunOutcome, resume_case, run_case};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+#[derive(Parser)]
+#[command(
+    name = "icetank",
+    version,
+    about = "A numerical ice tank: bonded-sphere DEM of model ice against towed structures"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a case and write its run directory.
+    Run(RunArgs),
+    /// Validate a case and print what would run.
+    Check(CheckArgs),
+    /// Recompute the load statistics of a run directory (or of any loads.csv).
+    Stats(StatsArgs),
+    /// Lindqvist's ice resistance, from a case or from flags.
+    Lindqvist(calibrate::LindqvistArgs),
+    /// Run a case with N seeds and compare.
+    Repeat(families::RepeatArgs),
+    /// Run a case over values of one key and compare.
+    Sweep(families::SweepArgs),
+    /// Throughput of the standard bonded problem.
+    Bench(bench::BenchArgs),
+    /// Virtual material tests: from micro parameters to flexural and compressive strength.
+    Calibrate(calibrate::CalibrateArgs),
+}
+
+#[derive(Args, Clone)]
+pub struct CaseArgs {
+    /// Preset: smoke, quick or paper (as the case defines them).
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Override a case key, e.g. --set ice.thickness=0.04 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Let a run.dt above the critical time step through.
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// The case file (not needed with --resume).
+    case: Option<PathBuf>,
+    #[command(flatten)]
+    case_args: CaseArgs,
+    /// Run directory (default runs/<case name>[-<preset>]).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Continue a stopped run from its latest checkpoint.
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// Checkpoint interval: simulated seconds (0.5) or wall clock (30s, 10min).
+    #[arg(long)]
+    checkpoint_every: Option<String>,
+    /// Stop after this many steps, as if interrupted (for testing resume).
+    #[arg(long, hide = true)]
+    stop_after_steps: Option<u64>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Args)]
+struct CheckArgs {
+    case: PathBuf,
+    #[command(flatten)]
+    case_args: CaseArgs,
+    /// One JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct StatsArgs {
+    /// Run directory, or a directory holding only a loads.csv.
+    dir: PathBuf,
+    /// Window T0:T1 in s of tow time (default: the run's window, or the whole history).
+    #[arg(long)]
+    window: Option<String>,
+    #[arg(long)]
+    json: bool,
+}
+
+/// A failure with its exit code.
+#[derive(Debug)]
+pub enum Failure {
+    Input(String),
+    Run(String),
+}
+
+impl From<icetank_io::IoError> for Failure {
+    fn from(e: icetank_io::IoError) -> Self {
+        if e.is_input() { Failure::Input(e.to_string()) } else { Failure::Run(e.to_string()) }
+    }
+}
+
+impl From<icetank_io::CaseError> for Failure {
+    fn from(e: icetank_io::CaseError) -> Self {
+        Failure::Input(e.to_string())
+    }
+}
+
+impl From<RunError> for Failure {
+    fn from(e: RunError) -> Self {
+        match e {
+            RunError::Io(e) => e.into(),
+            e => Failure::Run(e.to_string()),
+        }
+    }
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Failure::Run(format!("{e:#}"))
+    }
+}
+
+pub type CliResult<T> = std::result::Result<T, Failure>;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(a) => cmd_run(a),
+        Command::Check(a) => cmd_check(a),
+        Command::Stats(a) => cmd_stats(a),
+        Command::Lindqvist(a) => calibrate::cmd_lindqvist(a),
+        Command::Repeat(a) => families::cmd_repeat(a),
+        Command::Sweep(a) => families::cmd_sweep(a),
+        Command::Bench(a) => bench::cmd_bench(a),
+        Command::Calibrate(a) => calibrate::cmd_calibrate(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Input(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Run(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+pub fn set_threads(threads: Option<usize>) -> usize {
+    let n = threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
+    let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+    n
+}
+
+pub fn load(path: &Path, a: &CaseArgs) -> CliResult<(LoadedCase, Built)> {
+    let lc = load_case(path, a.preset.as_deref(), &a.sets)?;
+    let built = build(&lc, a.force)?;
+    Ok((lc, built))
+}
+
+fn default_out(lc: &LoadedCase) -> PathBuf {
+    let name = match &lc.preset {
+        Some(p) => format!("{}-{p}", lc.case.name),
+        None => lc.case.name.clone(),
+    };
+    PathBuf::from("runs").join(name)
+}
+
+pub fn progress_bar(quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(1000);
+    pb.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb
+}
+
+pub fn show(pb: &ProgressBar, p: &Progress) {
+    let frac = p.steps as f64 / p.total_steps.max(1) as f64;
+    pb.set_position((frac * 1000.0) as u64);
+    let eta = if p.steps_per_s > 0.0 { (p.total_steps - p.steps) as f64 / p.steps_per_s } else { 0.0 };
+    pb.set_message(format!(
+        "t = {:.2}/{:.2} s | {:.0} steps/s | ETA {} | broken bonds {}",
+        p.tow_time,
+        p.duration,
+        p.steps_per_s,
+        human_duration(eta),
+        p.broken
+    ));
+}
+
+pub fn human_duration(s: f64) -> String {
+    if s < 60.0 {
+        format!("{s:.0} s")
+    } else if s < 3600.0 {
+        format!("{:.0} min {:.0} s", (s / 60.0).floor(), s % 60.0)
+    } else {
+        format!("{:.0} h {:.0} min", (s / 3600.0).floor(), (s % 3600.0) / 60.0)
+    }
+}
+
+fn interrupt_flag() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    let _ = ctrlc::set_handler(move || {
+        if f.swap(true, Ordering::SeqCst) {
+            eprintln!("\nsecond interrupt: stopping without a checkpoint");
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupt: writing a checkpoint and the outputs so far (press Ctrl-C again to quit at once)");
+    });
+    flag
+}
+
+fn cmd_run(a: RunArgs) -> CliResult<()> {
+    let threads = set_threads(a.threads);
+    let checkpoint = match &a.checkpoint_every {
+        Some(s) => Some(Interval::parse_str(s).map_err(|m| Failure::Input(format!("--checkpoint-every: {m}")))?),
+        None => None,
+    };
+    let interrupt = interrupt_flag();
+    let pb = progress_bar(a.quiet);
+    let outcome;
+    let out;
+    if let Some(dir) = &a.resume {
+        let case_path = dir.join("case.toml");
+        if !case_path.exists() {
+            return Err(Failure::Input(format!("{}: no case.toml: is this a run directory?", dir.display())));
+        }
+        let lc = load_case(&case_path, None, &[])?;
+        let built = build(&lc, true)?;
+        let checkpoint =
+            checkpoint.or_else(|| lc.case.run.checkpoint_every.as_ref().and_then(|v| Interval::parse(v).ok()));
+        let opts =
+            RunOptions { out: dir.clone(), threads, checkpoint, interrupt, stop_after_steps: a.stop_after_steps };
+        outcome = resume_case(&lc, &built.plan, built.info.warnings.clone(), &opts, &mut |p| show(&pb, p))?;
+        out = dir.clone();
+    } else {
+        let Some(case) = &a.case else {
+            return Err(Failure::Input("give a case file (icetank run CASE.toml) or --resume DIR".into()));
+        };
+        let (lc, built) = load(case, &a.case_args)?;
+        for w in &built.info.warnings {
+            eprintln!("warning: {w}");
+        }
+        out = a.out.clone().unwrap_or_else(|| default_out(&lc));
+        let checkpoint =
+            checkpoint.or_else(|| lc.case.run.checkpoint_every.as_ref().and_then(|v| Interval::parse(v).ok()));
+        let opts =
+            RunOptions { out: out.clone(), threads, checkpoint, interrupt, stop_after_steps: a.stop_after_steps };
+        eprintln!(
+            "{}: {} elements, {} bonds, dt = {:.3e} s, {} steps, {} thread(s)",
+            lc.case.name, built.info.n_particles, built.info.n_bonds, built.info.dt_s, built.info.steps, threads
+        );
+        outcome = run_case(&lc, built, &opts, &mut |p| show(&pb, p))?;
+    }
+    pb.finish_and_clear();
+    match outcome {
+        RunOutcome::Finished(s) => {
+            eprintln!(
+                "finished: {:.1} s simulated in {} ({:.3e} particle-steps/s); ice load mean {:.3} N, max {:.3} N; {} of {} bonds broken",
+                s.simulated_s,
+                human_duration(s.wall_s),
+                s.particle_steps_per_s,
+                s.ice_load_n.mean,
+                s.ice_load_n.max,
+                s.bonds.broken,
+                s.bonds.initial
+            );
+            println!("{}", out.display());
+            Ok(())
+        }
+        RunOutcome::Interrupted { steps } => {
+            eprintln!(
+                "stopped at step {steps}; checkpoint written. Resume with: icetank run --resume {}",
+                out.display()
+            );
+            println!("{}", out.display());
+            Err(Failure::Run("interrupted".into()))
+        }
+    }
+}
+
+fn cmd_check(a: CheckArgs) -> CliResult<()> {
+    let (lc, built) = load(&a.case, &a.case_args)?;
+    // A short timing for the run-time estimate.
+    let mut w = built.world.clone();
+    let probe = 20u64;
+    let t = std::time::Instant::now();
+    w.run_steps(probe).map_err(|e| Failure::Run(format!("the first steps already fail: {e}")))?;
+    let per_step = t.elapsed().as_secs_f64() / probe as f64;
+    let estimate = per_step * built.info.steps as f64;
+    let i = &built.info;
+    if a.json {
+        let mut v = serde_json::to_value(i).map_err(|e| Failure::Run(e.to_string()))?;
+        v["case"] = serde_json::json!(lc.case.name);
+        v["preset"] = serde_json::json!(lc.preset);
+        v["estimated_run_s"] = serde_json::json!(estimate);
+        v["threads"] = serde_json::json!(rayon::current_num_threads());
+        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| Failure::Run(e.to_string()))?);
+        return Ok(());
+    }
+    println!("case {} ({}): valid", lc.case.name, lc.preset.as_deref().unwrap_or("as written"));
+    println!(
+        "  elements      {} (radius {:.4} m, {} layers, lattice thickness {:.4} m)",
+        i.n_particles, i.radius_m, i.layers, i.thickness_m
+    );
+    if i.n_floes > 0 {
+        println!("  floes         {} at concentration {:.3}", i.n_floes, i.ice_concentration.unwrap_or(0.0));
+    }
+    println!("  bonds         {}", i.n_bonds);
+    println!("  time step     {:.3e} s (critical estimate {:.3e} s)", i.dt_s, i.dt_critical_s);
+    println!("  steps         {} ({} s settle + {} s tow)", i.steps, built.plan.settle, built.plan.duration);
+    println!(
+        "  window        {:.2}–{:.2} s of tow time (fully in the ice at {:.2} s)",
+        i.window_s[0], i.window_s[1], i.fully_in_ice_s
+    );
+    println!("  l_c           {:.3} m (E = {:e} Pa)", i.characteristic_length_m, i.characteristic_modulus_pa);
+    for (name, d) in &i.clamp_distances_m {
+        println!("  clamp         {name}: {d:.3} m from the path ({:.1} l_c)", d / i.characteristic_length_m);
+    }
+    println!("  memory        about {:.0} MB", i.memory_bytes as f64 / 1e6);
+    println!("  run time      about {} on {} thread(s)", human_duration(estimate), rayon::current_num_threads());
+    for w in &i.warnings {
+        println!("  warning: {w}");
+    }
+    Ok(())
+}
+
+fn parse_window(s: &str) -> CliResult<[f64; 2]> {
+    let bad = || Failure::Input(format!("--window {s}: give T0:T1 in seconds, e.g. 5:35"));
+    let (a, b) = s.split_once(':').ok_or_else(bad)?;
+    let (a, b): (f64, f64) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+    if a < b { Ok([a, b]) } else { Err(bad()) }
+}
+
+fn cmd_stats(a: StatsArgs) -> CliResult<()> {
+    let loads = a.dir.join("loads.csv");
+    if !loads.exists() {
+        return Err(Failure::Input(format!("{}: no loads.csv here", a.dir.display())));
+    }
+    let h = icetank_io::report::read_loads(&loads).map_err(|e| Failure::Input(e.to_string()))?;
+    let window = match &a.window {
+        Some(w) => parse_window(w)?,
+        None => {
+            let from_summary = std::fs::read_to_string(a.dir.join("summary.json"))
+                .ok()
+                .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+                .and_then(|v| Some([v["window_s"][0].as_f64()?, v["window_s"][1].as_f64()?]));
+            from_summary.unwrap_or([h.times.first().copied().unwrap_or(0.0), h.times.last().copied().unwrap_or(0.0)])
+        }
+    };
+    let r =
+        icetank_io::report::stats_report(&h, window, &Default::default()).map_err(|e| Failure::Input(e.to_string()))?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r).map_err(|e| Failure::Run(e.to_string()))?);
+        return Ok(());
+    }
+    println!("window {:.3}–{:.3} s, {} samples", r.window_s[0], r.window_s[1], r.samples);
+    println!(
+        "{:<4} {:>12} {:>12} {:>12} {:>12} {:>12} {:>8} {:>10}",
+        "", "mean", "std", "max", "min", "mean peak", "peaks", "f_dom (Hz)"
+    );
+    for (name, s) in &r.load {
+        let unit = if name.starts_with('f') { "N" } else { "N·m" };
+        println!(
+            "{:<4} {:>12.4} {:>12.4} {:>12.4} {:>12.4} {:>12.4} {:>8} {:>10.3}  {unit}",
+            name, s.mean, s.std, s.max, s.min, s.mean_peak, s.n_peaks, s.dominant_frequency_hz
+        );
+    }
+    let il = &r.ice_load_n;
+    println!(
+        "ice load (−F_x): mean {:.4} N, max {:.4} N, mean peak {:.4} N, std {:.4} N",
+        il.mean, il.max, il.mean_peak, il.std
+    );
+    Ok(())
+}

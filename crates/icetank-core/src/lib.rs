@@ -29,6 +29,7 @@
 //! a fixed order, so results are bit-identical for any number of threads.
 
 pub mod analysis;
+pub mod bench;
 pub mod bonds;
 pub mod contact;
 pub mod integrator;

@@ -1,0 +1,90 @@
+//! `icetank bench`: throughput of the standard bonded problem (icetank_core::bench).
+
+use crate::{CliResult, Failure, set_threads};
+use clap::Args;
+use icetank_core::bench::{cells_for, standard_problem};
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Elements (rounded to whole cells of 10).
+    #[arg(long, default_value_t = 50_220)]
+    particles: usize,
+    /// Timed steps.
+    #[arg(long, default_value_t = 2_000)]
+    steps: u64,
+    /// Warm-up steps before timing (the cylinder starts breaking bonds).
+    #[arg(long, default_value_t = 3_000)]
+    warmup: u64,
+    #[arg(long)]
+    threads: Option<usize>,
+    #[arg(long)]
+    json: bool,
+}
+
+fn peak_rss_bytes() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+        })
+        .map(|kb| kb * 1024)
+        .unwrap_or(0)
+}
+
+pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
+    let threads = set_threads(a.threads);
+    let (nx, ny) = cells_for(a.particles);
+    let mut w = standard_problem(nx, ny);
+    let n = w.particles.len();
+    w.run_steps(a.warmup).map_err(|e| Failure::Run(e.to_string()))?;
+    let broken_warm = w.broken;
+    w.timings = Default::default();
+    let t = Instant::now();
+    w.run_steps(a.steps).map_err(|e| Failure::Run(e.to_string()))?;
+    let wall = t.elapsed().as_secs_f64();
+    let rate = n as f64 * a.steps as f64 / wall;
+    let rss = peak_rss_bytes();
+    let tm = w.timings;
+    let phases = [
+        ("neighbours", tm.neighbours),
+        ("contacts", tm.contacts),
+        ("bonds", tm.bonds),
+        ("mesh", tm.mesh),
+        ("water", tm.water),
+        ("integration", tm.integration),
+    ];
+    let total: f64 = phases.iter().map(|p| p.1.as_secs_f64()).sum();
+    if a.json {
+        let mut ph = serde_json::Map::new();
+        for (name, d) in phases {
+            ph.insert(format!("{name}_s"), serde_json::json!(d.as_secs_f64()));
+        }
+        let v = serde_json::json!({
+            "particle_steps_per_s": rate,
+            "threads": threads,
+            "n_particles": n,
+            "n_bonds": w.bonds.len(),
+            "steps": a.steps,
+            "warmup_steps": a.warmup,
+            "wall_s": wall,
+            "peak_rss_bytes": rss,
+            "bytes_per_element": rss as f64 / n as f64,
+            "broken_bonds_after_warmup": broken_warm,
+            "broken_bonds": w.broken,
+            "ns_per_bond_step": tm.bonds.as_secs_f64() * 1e9 / (a.steps as f64 * w.bonds.len() as f64),
+            "phases": ph,
+        });
+        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| Failure::Run(e.to_string()))?);
+        return Ok(());
+    }
+    println!("standard problem: {n} elements ({nx} × {ny} cells × 10), {} bonds, {threads} thread(s)", w.bonds.len());
+    println!("{} steps after {} warm-up steps in {wall:.2} s: {rate:.4e} particle-steps/s", a.steps, a.warmup);
+    println!("broken bonds: {broken_warm} after warm-up, {} at the end", w.broken);
+    println!("peak memory {:.1} MB ({:.0} bytes per element)", rss as f64 / 1e6, rss as f64 / n as f64);
+    println!("{:<12} {:>9} {:>7}", "phase", "s", "share");
+    for (name, d) in phases {
+        println!("{name:<12} {:>9.3} {:>6.1}%", d.as_secs_f64(), 100.0 * d.as_secs_f64() / total.max(1e-12));
+    }
+    Ok(())
+}

@@ -1,0 +1,343 @@
+//! From a case to a world: the tank, the ice, the structure, water and the run plan.
+
+use crate::case::{IceKind, LoadedCase, StructureKind, TimeStep};
+use crate::error::{CaseError, IoError};
+use icetank_core::bonds::BondParameters;
+use icetank_core::lattice::floes::{FieldRequest, generate_field};
+use icetank_core::lattice::{add_bonded_sites, hcp_block, layers_for_radius, radius_for_layers, thickness_of};
+use icetank_core::math::GRAVITY;
+use icetank_core::particles::ParticleKind;
+use icetank_core::structures::mesh::TriMesh;
+use icetank_core::structures::{Motion, Structure, shapes};
+use icetank_core::water::Water;
+use icetank_core::{ContactMaterial, Plane, Vec3, World, WorldParameters};
+use serde::Serialize;
+
+/// Derived facts of a built case (what `icetank check` prints).
+#[derive(Clone, Debug, Serialize)]
+pub struct BuildInfo {
+    pub radius_m: f64,
+    pub layers: u32,
+    /// Real lattice thickness, m.
+    pub thickness_m: f64,
+    pub n_particles: usize,
+    pub n_bonds: usize,
+    pub n_floes: usize,
+    pub ice_concentration: Option<f64>,
+    pub dt_s: f64,
+    pub dt_critical_s: f64,
+    pub steps: u64,
+    /// Characteristic length of the sheet, m, and the modulus used.
+    pub characteristic_length_m: f64,
+    pub characteristic_modulus_pa: f64,
+    /// Distances from the structure's path to each clamped band, m.
+    pub clamp_distances_m: Vec<(String, f64)>,
+    /// Tow time at which the structure is fully in the ice, s.
+    pub fully_in_ice_s: f64,
+    pub window_s: [f64; 2],
+    pub memory_bytes: u64,
+    pub warnings: Vec<String>,
+}
+
+/// The time line of a run, in tow time (0 when the tow starts; settling is before it).
+#[derive(Clone, Debug, Serialize)]
+pub struct RunPlan {
+    pub settle: f64,
+    pub duration: f64,
+    pub sample_interval: f64,
+    pub frame_interval: f64,
+    pub snapshot_times: Vec<f64>,
+    pub window: [f64; 2],
+}
+
+pub struct Built {
+    pub world: World,
+    pub info: BuildInfo,
+    pub plan: RunPlan,
+}
+
+/// Builds the world of a case. A run.dt above the critical estimate is refused unless
+/// `force` is set.
+pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
+    let c = &lc.case;
+    let ice = &c.ice;
+    let m = &ice.material;
+    let mut warnings = Vec::new();
+    let (radius, layers) = match (ice.layers, ice.radius) {
+        (Some(n), _) => (radius_for_layers(ice.thickness, n), n),
+        (None, Some(r)) => (r, layers_for_radius(ice.thickness, r)),
+        _ => unreachable!("validated"),
+    };
+    let thickness = thickness_of(radius, layers);
+    let tank = &c.tank;
+    let bond_parameters = BondParameters {
+        modulus: m.elastic_modulus,
+        poisson: m.poisson,
+        normal_strength: m.bond_normal_strength,
+        shear_strength: m.bond_shear_strength,
+        friction: m.bond_friction,
+        radius_multiplier: m.bond_radius_ratio,
+        damping_ratio: m.bond_damping,
+    };
+    let material = ContactMaterial {
+        modulus: m.elastic_modulus,
+        poisson: m.poisson,
+        friction: m.friction,
+        restitution: m.restitution,
+    };
+    let params = WorldParameters {
+        dt: 1.0,
+        skin: 0.2 * radius,
+        bounds: Some((
+            Vec3::new(-0.2, -tank.width / 2.0 - 0.2, -tank.depth - 0.2),
+            Vec3::new(tank.length + 0.2, tank.width / 2.0 + 0.2, tank.depth.max(1.0) + 1.0),
+        )),
+        ..Default::default()
+    };
+    let mut world = World::new(params, bond_parameters, material);
+    world.water = Some(Water {
+        density: tank.water_density,
+        level: 0.0,
+        drag_vertical: c.water.drag_vertical,
+        drag_horizontal: c.water.drag_horizontal,
+        drag_rotational: c.water.drag_rotational,
+        current: Vec3::ZERO,
+    });
+    let wf = tank.wall_friction;
+    let (l, w) = (tank.length, tank.width);
+    for (point, normal) in [
+        (Vec3::new(0.0, 0.0, -tank.depth), Vec3::Z),
+        (Vec3::new(0.0, 0.0, 0.0), Vec3::X),
+        (Vec3::new(l, 0.0, 0.0), -Vec3::X),
+        (Vec3::new(0.0, -w / 2.0, 0.0), Vec3::Y),
+        (Vec3::new(0.0, w / 2.0, 0.0), -Vec3::Y),
+    ] {
+        world.planes.push(Plane { point, normal, friction: wf });
+    }
+
+    // Ice, floating near its Archimedes draft.
+    let ice_width = ice.width.unwrap_or(w);
+    let bottom = -ice.density / tank.water_density * thickness;
+    let mut n_floes = 0;
+    let mut concentration = None;
+    match ice.kind {
+        IceKind::Level => {
+            let sites = hcp_block(ice.length, ice_width, radius, layers);
+            add_bonded_sites(
+                &mut world.particles,
+                &mut world.bonds,
+                &sites,
+                radius,
+                layers,
+                ice.density,
+                0.0,
+                Vec3::new(ice.edge_x, -ice_width / 2.0, bottom),
+                0,
+            );
+            let far = ice.edge_x + ice.length - ice.clamp_width;
+            let side = ice_width / 2.0 - ice.clamp_width;
+            for i in 0..world.particles.len() {
+                let p = world.particles.positions[i];
+                if ice.clamp_width > 0.0 && (p.x > far || p.y.abs() > side) {
+                    world.particles.kinds[i] = ParticleKind::Clamped;
+                }
+            }
+        }
+        IceKind::Broken => {
+            let f = ice.field.as_ref().expect("validated");
+            let field = generate_field(&FieldRequest {
+                region: [ice.edge_x, ice.edge_x + ice.length, -ice_width / 2.0, ice_width / 2.0],
+                side_min: f.floe_min,
+                side_max: f.floe_max,
+                concentration: f.concentration,
+                gap: 0.5 * radius,
+                seed: c.seed,
+            });
+            if (field.concentration - f.concentration).abs() > 0.01 {
+                warnings.push(format!(
+                    "the broken-ice field reached a concentration of {:.3}, not the {:.3} asked for",
+                    field.concentration, f.concentration
+                ));
+            }
+            for (k, floe) in field.floes.iter().enumerate() {
+                let sites = hcp_block(floe.side, floe.side, radius, layers);
+                let (s, co) = floe.angle.sin_cos();
+                let h = floe.side / 2.0;
+                // Local block origin is its corner: rotate the corner offset about the centre.
+                let corner = Vec3::new(floe.x - (co * h - s * h), floe.y - (s * h + co * h), bottom);
+                add_bonded_sites(
+                    &mut world.particles,
+                    &mut world.bonds,
+                    &sites,
+                    radius,
+                    layers,
+                    ice.density,
+                    floe.angle,
+                    corner,
+                    k as u32 + 1,
+                );
+            }
+            n_floes = field.floes.len();
+            concentration = Some(field.concentration);
+        }
+    }
+    if world.particles.is_empty() {
+        return Err(CaseError::new(&lc.path, "ice", "the ice has no elements: it is smaller than one element").into());
+    }
+
+    // Structure.
+    let s = &c.structure;
+    let mesh = structure_mesh(lc, &mut warnings)?;
+    let (lo, hi) = mesh.bounds();
+    let start = Vec3::new(s.start_x, s.y, 0.0);
+    let motion = Motion::Tow { velocity: Vec3::new(s.speed, 0.0, 0.0), start: c.run.settle, ramp: s.ramp };
+    let mut structure = Structure::new(format!("{:?}", s.kind).to_lowercase(), mesh, start, motion, s.friction);
+    if s.panels {
+        structure.panel_forces = Some(vec![0.0; structure.mesh.triangles.len()]);
+    }
+    world.structures.push(structure);
+    if start.x + hi.x > ice.edge_x - radius {
+        warnings.push(format!(
+            "the structure's front (x = {:.3} m) starts inside the ice (edge at x = {:.3} m): move structure.start_x back",
+            start.x + hi.x,
+            ice.edge_x
+        ));
+    }
+
+    // Time step.
+    let dt_critical = world.critical_time_step();
+    let dt = match &c.run.dt {
+        TimeStep::Seconds(v) => {
+            if *v > dt_critical && !force {
+                return Err(CaseError::new(
+                    &lc.path,
+                    "run.dt",
+                    format!(
+                        "{v:e} s is above the critical time step {dt_critical:.3e} s of this ice (E_p = {:e} Pa, R = {radius:.4} m): \
+                         lower it, use \"auto\" ({:.3e} s), or pass --force to run anyway",
+                        m.elastic_modulus,
+                        c.run.dt_factor * dt_critical
+                    ),
+                )
+                .into());
+            }
+            *v
+        }
+        TimeStep::Word(_) => c.run.dt_factor * dt_critical,
+    };
+    world.params.dt = dt;
+    let steps = ((c.run.settle + c.run.duration) / dt).ceil() as u64;
+
+    // Characteristic length and clamp distances (SPEC §2.8).
+    let e_ice = ice.measured.modulus.unwrap_or(m.elastic_modulus);
+    let lc_m =
+        (e_ice * thickness.powi(3) / (12.0 * (1.0 - m.poisson * m.poisson) * tank.water_density * GRAVITY)).powf(0.25);
+    let mut clamp_distances = Vec::new();
+    if ice.kind == IceKind::Level && ice.clamp_width > 0.0 {
+        let side = ice_width / 2.0 - ice.clamp_width;
+        clamp_distances.push(("left side".to_string(), side - (s.y + hi.y)));
+        clamp_distances.push(("right side".to_string(), (s.y + lo.y) + side));
+        let end = start.x + hi.x + s.speed * c.run.duration;
+        clamp_distances.push(("far end".to_string(), ice.edge_x + ice.length - ice.clamp_width - end));
+        for (name, d) in &clamp_distances {
+            if *d < 3.0 * lc_m {
+                warnings.push(format!(
+                    "the {name} clamp is {d:.3} m from the structure's path, less than 3 l_c = {:.3} m \
+                     (l_c = {lc_m:.3} m with E = {e_ice:e} Pa): the clamp may stiffen the ice near the structure",
+                    3.0 * lc_m
+                ));
+            }
+        }
+    }
+    // Fully in the ice: the structure's widest section (the foremost vertex of largest |y|)
+    // has passed the ice edge; loads build up until then.
+    let mesh = &world.structures[0].mesh;
+    let y_max = mesh.vertices.iter().map(|v| v.y.abs()).fold(0.0, f64::max);
+    let x_widest =
+        mesh.vertices.iter().filter(|v| v.y.abs() >= 0.99 * y_max).map(|v| v.x).fold(f64::NEG_INFINITY, f64::max);
+    let fully_in_ice =
+        if s.speed > 0.0 { ((ice.edge_x - (start.x + x_widest)) / s.speed + 0.5 * s.ramp).max(0.0) } else { 0.0 };
+    let window = match c.run.window {
+        Some(w) => w,
+        None if fully_in_ice < c.run.duration => [fully_in_ice, c.run.duration],
+        None => {
+            warnings.push(format!(
+                "the structure is not fully in the ice before the run ends (at {fully_in_ice:.2} s of {:.2} s): \
+                 statistics use the second half of the tow",
+                c.run.duration
+            ));
+            [0.5 * c.run.duration, c.run.duration]
+        }
+    };
+    let snapshot_times = (1..=c.run.snapshots).map(|k| c.run.duration * k as f64 / c.run.snapshots as f64).collect();
+    let n = world.particles.len();
+    let nb = world.bonds.len();
+    let info = BuildInfo {
+        radius_m: radius,
+        layers,
+        thickness_m: thickness,
+        n_particles: n,
+        n_bonds: nb,
+        n_floes,
+        ice_concentration: concentration,
+        dt_s: dt,
+        dt_critical_s: dt_critical,
+        steps,
+        characteristic_length_m: lc_m,
+        characteristic_modulus_pa: e_ice,
+        clamp_distances_m: clamp_distances,
+        fully_in_ice_s: fully_in_ice,
+        window_s: window,
+        memory_bytes: (n as u64) * 330 + (nb as u64) * 130,
+        warnings,
+    };
+    let plan = RunPlan {
+        settle: c.run.settle,
+        duration: c.run.duration,
+        sample_interval: 1.0 / c.run.sample_rate,
+        frame_interval: c.run.frame_interval,
+        snapshot_times,
+        window,
+    };
+    Ok(Built { world, info, plan })
+}
+
+fn structure_mesh(lc: &LoadedCase, warnings: &mut Vec<String>) -> Result<TriMesh, IoError> {
+    let s = &lc.case.structure;
+    Ok(match s.kind {
+        StructureKind::Cylinder => {
+            let g = s.cylinder.as_ref().expect("validated");
+            shapes::cylinder(g.diameter, g.bottom, g.bottom + g.height, g.facets)
+        }
+        StructureKind::Plate => {
+            let g = s.plate.as_ref().expect("validated");
+            shapes::inclined_plate(g.width, g.length, g.thickness, g.angle, g.submerged)
+        }
+        StructureKind::WassBow => {
+            let g = s.wass_bow.as_ref().expect("validated");
+            shapes::WassBow {
+                length: g.length,
+                breadth_front: g.breadth_front,
+                breadth_back: g.breadth_back,
+                depth: g.depth,
+                draft: g.draft,
+                stem_angle: g.stem_angle,
+                waterline_angle: g.waterline_angle,
+                drift_angle: g.drift_angle,
+            }
+            .mesh()
+        }
+        StructureKind::Box => {
+            let g = s.cuboid.as_ref().expect("validated");
+            shapes::cuboid(Vec3::new(0.0, 0.0, g.centre_z), Vec3::new(g.length, g.width, g.height) * 0.5)
+        }
+        StructureKind::Mesh => {
+            let g = s.mesh.as_ref().expect("validated");
+            let path = lc.base_dir().join(&g.file);
+            let loaded =
+                crate::mesh_files::load_mesh(&path, g.scale, Vec3::from_array(g.offset), "structure.mesh.file")?;
+            warnings.extend(loaded.warnings);
+            loaded.mesh
+        }
+    })
+}

@@ -1,0 +1,117 @@
+//! Checkpoints: the whole world and the recorders' positions, written atomically.
+
+use crate::error::IoError;
+use icetank_core::World;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// How often to checkpoint.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Interval {
+    /// Simulated seconds.
+    Simulated(f64),
+    /// Wall-clock seconds.
+    WallClock(f64),
+}
+
+impl Interval {
+    /// A number is simulated seconds; a string with a unit ("30s", "10min", "2h") is wall
+    /// clock.
+    pub fn parse(v: &toml::Value) -> Result<Interval, String> {
+        match v {
+            toml::Value::Float(f) if *f > 0.0 => Ok(Interval::Simulated(*f)),
+            toml::Value::Integer(i) if *i > 0 => Ok(Interval::Simulated(*i as f64)),
+            toml::Value::String(s) => Interval::parse_str(s),
+            other => {
+                Err(format!("{other} is not valid: give simulated seconds (0.5) or wall clock (\"30s\", \"10min\")"))
+            }
+        }
+    }
+
+    pub fn parse_str(s: &str) -> Result<Interval, String> {
+        let s = s.trim();
+        let bad =
+            || format!("`{s}` is not valid: give simulated seconds (0.5) or wall clock (\"30s\", \"10min\", \"1h\")");
+        if let Ok(v) = s.parse::<f64>() {
+            return if v > 0.0 { Ok(Interval::Simulated(v)) } else { Err(bad()) };
+        }
+        let (num, factor) = if let Some(n) = s.strip_suffix("min") {
+            (n, 60.0)
+        } else if let Some(n) = s.strip_suffix('h') {
+            (n, 3600.0)
+        } else if let Some(n) = s.strip_suffix('s') {
+            (n, 1.0)
+        } else {
+            return Err(bad());
+        };
+        match num.trim().parse::<f64>() {
+            Ok(v) if v > 0.0 => Ok(Interval::WallClock(v * factor)),
+            _ => Err(bad()),
+        }
+    }
+}
+
+/// Where each recorder stands at a checkpoint, so a resume can cut its files back to it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RecorderState {
+    /// Data rows of loads.csv written.
+    pub load_rows: u64,
+    /// The partly filled sample.
+    pub load_accumulator: crate::recorders::LoadAccumulator,
+    pub break_rows: u64,
+    pub frames_written: u64,
+    pub snapshots_written: u64,
+    /// Wall time of the run before this checkpoint, s.
+    pub wall_s: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub world: World,
+    pub recorders: RecorderState,
+}
+
+pub fn checkpoint_paths(dir: &Path) -> [PathBuf; 2] {
+    [dir.join("checkpoint.bin"), dir.join("checkpoint.prev.bin")]
+}
+
+/// Writes a checkpoint atomically (temp file, fsync, rename), keeping the previous one.
+pub fn write_checkpoint(dir: &Path, cp: &Checkpoint) -> Result<(), IoError> {
+    let [latest, previous] = checkpoint_paths(dir);
+    let tmp = dir.join("checkpoint.tmp");
+    let bytes = bincode::serialize(cp).map_err(|e| IoError::Other(format!("cannot encode the checkpoint: {e}")))?;
+    {
+        let mut f = std::fs::File::create(&tmp).map_err(|e| IoError::file(&tmp, e))?;
+        f.write_all(&bytes).map_err(|e| IoError::file(&tmp, e))?;
+        f.sync_all().map_err(|e| IoError::file(&tmp, e))?;
+    }
+    if latest.exists() {
+        std::fs::rename(&latest, &previous).map_err(|e| IoError::file(&previous, e))?;
+    }
+    std::fs::rename(&tmp, &latest).map_err(|e| IoError::file(&latest, e))?;
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+/// Reads the latest readable checkpoint (falling back to the previous one).
+pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint, IoError> {
+    let mut last_err = None;
+    for p in checkpoint_paths(dir) {
+        match std::fs::read(&p) {
+            Ok(bytes) => match bincode::deserialize::<Checkpoint>(&bytes) {
+                Ok(cp) => return Ok(cp),
+                Err(e) => last_err = Some(format!("{}: unreadable checkpoint ({e})", p.display())),
+            },
+            Err(e) => last_err = Some(format!("{}: {e}", p.display())),
+        }
+    }
+    Err(IoError::Other(format!(
+        "no checkpoint to resume from in {} ({}); runs write one every few minutes of wall time or as set by \
+         --checkpoint-every",
+        dir.display(),
+        last_err.unwrap_or_default()
+    )))
+}

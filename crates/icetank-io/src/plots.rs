@@ -1,0 +1,310 @@
+//! Pictures: the load history, snapshots of the ice around the structure, and the comparison
+//! plots of `repeat` and `sweep`. Drawn with plotters into PNG, text in DejaVu Sans (embedded,
+//! so no system fonts are needed).
+
+use crate::error::IoError;
+use crate::report::LoadHistory;
+use icetank_core::World;
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+fn fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Bold, dejavu::sans::bold());
+    });
+}
+
+fn err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> IoError + '_ {
+    move |e| IoError::Other(format!("{}: cannot draw: {e:?}", path.display()))
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) =
+        values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-6 * hi.abs().max(1.0));
+    (lo - pad, hi + pad)
+}
+
+/// loads.png: F_x, F_y, F_z against tow time, the statistics window shaded and the mean ice
+/// load of the window marked.
+pub fn plot_loads(
+    path: &Path,
+    h: &LoadHistory,
+    window: [f64; 2],
+    mean_fx: Option<f64>,
+    title: &str,
+) -> Result<(), IoError> {
+    fonts();
+    let e = err(path);
+    let root = BitMapBackend::new(path, (1200, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let (t0, t1) = range(h.times.iter().copied());
+    let (y0, y1) = range(h.components[..3].iter().flatten().copied().chain([0.0]));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(t0..t1, y0..y1)
+        .map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_desc("tow time (s)")
+        .y_desc("load of the ice on the structure (N)")
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(&e)?;
+    chart
+        .draw_series(std::iter::once(Rectangle::new(
+            [(window[0], y0), (window[1], y1)],
+            RGBColor(255, 220, 120).mix(0.25).filled(),
+        )))
+        .map_err(&e)?
+        .label(format!("statistics window {:.2}–{:.2} s", window[0], window[1]))
+        .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], RGBColor(255, 220, 120).filled()));
+    let colours = [RGBColor(200, 30, 30), RGBColor(30, 120, 30), RGBColor(30, 60, 200)];
+    for (k, name) in ["F_x", "F_y", "F_z"].iter().enumerate() {
+        let c = colours[k];
+        chart
+            .draw_series(LineSeries::new(
+                h.times.iter().copied().zip(h.components[k].iter().copied()),
+                c.stroke_width(1),
+            ))
+            .map_err(&e)?
+            .label(format!("{name} (N)"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    if let Some(m) = mean_fx {
+        chart
+            .draw_series(DashedLineSeries::new(vec![(window[0], -m), (window[1], -m)], 10, 6, BLACK.stroke_width(2)))
+            .map_err(&e)?
+            .label(format!("mean F_x in window: {:.3} N (ice load {:.3} N)", -m, m))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .position(SeriesLabelPosition::LowerLeft)
+        .draw()
+        .map_err(&e)?;
+    root.present().map_err(&e)
+}
+
+/// Colour of an element by its intact-bond fraction: white-blue intact ice to dark red rubble.
+fn bond_colour(fraction: f64) -> RGBColor {
+    let f = fraction.clamp(0.0, 1.0);
+    let lerp = |a: f64, b: f64| (a + (b - a) * f) as u8;
+    if f > 0.5 {
+        let g = (f - 0.5) * 2.0;
+        RGBColor(
+            (250.0 + (190.0 - 250.0) * g) as u8,
+            (170.0 + (215.0 - 170.0) * g) as u8,
+            (60.0 + (245.0 - 60.0) * g) as u8,
+        )
+    } else {
+        RGBColor(lerp(120.0, 500.0).min(250), lerp(10.0, 340.0).min(170), lerp(20.0, 120.0).min(60))
+    }
+}
+
+/// A snapshot: top view and side view of the ice around the structure at tow time `t`,
+/// elements coloured by their intact-bond fraction, the structure drawn in grey.
+pub fn plot_snapshot(path: &Path, world: &World, t: f64, title: &str) -> Result<(), IoError> {
+    fonts();
+    let e = err(path);
+    let p = &world.particles;
+    let n = p.len();
+    let mut initial = vec![0u32; n];
+    for k in 0..world.bonds.len() {
+        initial[world.bonds.a[k] as usize] += 1;
+        initial[world.bonds.b[k] as usize] += 1;
+    }
+    let intact = world.bonds.intact_per_particle(n);
+    let centre = world.structures.first().map(|s| s.position).unwrap_or_default();
+    let (x0, x1) = (centre.x - 0.5, centre.x + 1.0);
+    let (y0, y1) = (centre.y - 0.45, centre.y + 0.45);
+    let (z0, z1) = (-0.25, 0.2);
+    let root = BitMapBackend::new(path, (1200, 1100)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let root = root.titled(&format!("{title} — t = {t:.2} s"), ("sans-serif", 24)).map_err(&e)?;
+    let (top, side) = root.split_vertically(760);
+    let colour_of = |i: usize| {
+        let f = if initial[i] > 0 { intact[i] as f64 / initial[i] as f64 } else { 0.0 };
+        bond_colour(f)
+    };
+    // Order: draw lower elements first so the surface shows on top.
+    let mut order: Vec<usize> = (0..n)
+        .filter(|&i| {
+            let x = p.positions[i];
+            x.x > x0 && x.x < x1 && x.y > y0 && x.y < y1
+        })
+        .collect();
+    order.sort_by(|&a, &b| p.positions[a].z.total_cmp(&p.positions[b].z));
+    for (area, vertical, (v0, v1), label) in [(top, false, (y0, y1), "y (m)"), (side, true, (z0, z1), "z (m)")] {
+        let mut chart = ChartBuilder::on(&area)
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .caption(
+                if vertical { "side view (elements with |y − y_s| < 0.1 m)" } else { "top view" },
+                ("sans-serif", 16),
+            )
+            .build_cartesian_2d(x0..x1, v0..v1)
+            .map_err(&e)?;
+        chart.configure_mesh().x_desc("x (m)").y_desc(label).disable_mesh().draw().map_err(&e)?;
+        let px_per_m = (area.dim_in_pixel().0 as f64 - 80.0) / (x1 - x0);
+        let pick = |i: &usize| !vertical || (p.positions[*i].y - centre.y).abs() < 0.1;
+        let elems: Vec<usize> = if vertical {
+            let mut v: Vec<usize> = order.iter().copied().filter(pick).collect();
+            v.sort_by(|&a, &b| p.positions[b].y.total_cmp(&p.positions[a].y));
+            v
+        } else {
+            order.clone()
+        };
+        chart
+            .draw_series(elems.iter().map(|&i| {
+                let x = p.positions[i];
+                let r = ((p.radii[i] * px_per_m).round() as i32).max(1);
+                let c = if vertical { (x.x, x.z) } else { (x.x, x.y) };
+                Circle::new(c, r, colour_of(i).filled())
+            }))
+            .map_err(&e)?;
+        if vertical {
+            chart
+                .draw_series(LineSeries::new(vec![(x0, 0.0), (x1, 0.0)], RGBColor(60, 120, 220).stroke_width(1)))
+                .map_err(&e)?;
+        }
+        for s in &world.structures {
+            let polys = s.mesh.triangles.iter().enumerate().filter_map(|(ti, tri)| {
+                let (a, b, c) = s.mesh.corners(tri);
+                let pts: Vec<(f64, f64)> = [a, b, c]
+                    .iter()
+                    .map(|v| {
+                        let w = *v + s.position;
+                        if vertical { (w.x, w.z) } else { (w.x, w.y) }
+                    })
+                    .collect();
+                // Faces seen edge-on add nothing; draw upward faces from the top, side faces from the side.
+                let nrm = s.mesh.normals[ti];
+                let keep =
+                    if vertical { nrm.y.abs() > 0.2 || nrm.z.abs() > 0.9 } else { nrm.z > 0.1 || nrm.z.abs() < 0.1 };
+                keep.then(|| Polygon::new(pts, RGBColor(90, 90, 90).mix(0.5).filled()))
+            });
+            chart.draw_series(polys).map_err(&e)?;
+        }
+    }
+    root.present().map_err(&e)
+}
+
+/// Several histories overlaid (repeat).
+pub fn plot_overlay(
+    path: &Path,
+    series: &[(String, Vec<f64>, Vec<f64>)],
+    window: [f64; 2],
+    title: &str,
+    y_desc: &str,
+) -> Result<(), IoError> {
+    fonts();
+    let e = err(path);
+    let root = BitMapBackend::new(path, (1200, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let (t0, t1) = range(series.iter().flat_map(|s| s.1.iter().copied()));
+    let (y0, y1) = range(series.iter().flat_map(|s| s.2.iter().copied()).chain([0.0]));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(t0..t1, y0..y1)
+        .map_err(&e)?;
+    chart.configure_mesh().x_desc("tow time (s)").y_desc(y_desc).label_style(("sans-serif", 16)).draw().map_err(&e)?;
+    chart
+        .draw_series(std::iter::once(Rectangle::new(
+            [(window[0], y0), (window[1], y1)],
+            RGBColor(255, 220, 120).mix(0.25).filled(),
+        )))
+        .map_err(&e)?;
+    for (k, (name, t, v)) in series.iter().enumerate() {
+        let c = Palette99::pick(k).to_rgba();
+        chart
+            .draw_series(LineSeries::new(t.iter().copied().zip(v.iter().copied()), c.stroke_width(1)))
+            .map_err(&e)?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(&e)?;
+    root.present().map_err(&e)
+}
+
+/// Mean resistance against a swept value, with ±1 std bars, and an optional reference curve.
+pub fn plot_sweep(
+    path: &Path,
+    points: &[(f64, f64, f64)],
+    reference: Option<(&str, Vec<(f64, f64)>)>,
+    title: &str,
+    x_desc: &str,
+) -> Result<(), IoError> {
+    fonts();
+    let e = err(path);
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let (x0, x1) = range(points.iter().map(|p| p.0).chain(reference.iter().flat_map(|r| r.1.iter().map(|p| p.0))));
+    let (y0, y1) = range(
+        points
+            .iter()
+            .flat_map(|p| [p.1 - p.2, p.1 + p.2])
+            .chain([0.0])
+            .chain(reference.iter().flat_map(|r| r.1.iter().map(|p| p.1))),
+    );
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc("mean ice resistance −F_x (N)")
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(&e)?;
+    if let Some((name, curve)) = reference {
+        chart
+            .draw_series(LineSeries::new(curve, BLUE.stroke_width(2)))
+            .map_err(&e)?
+            .label(name.to_string())
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+    }
+    chart
+        .draw_series(points.iter().map(|&(x, m, s)| ErrorBar::new_vertical(x, m - s, m, m + s, RED.filled(), 10)))
+        .map_err(&e)?;
+    chart
+        .draw_series(points.iter().map(|&(x, m, _)| Circle::new((x, m), 5, RED.filled())))
+        .map_err(&e)?
+        .label("icetank (mean ± std over the window)")
+        .legend(|(x, y)| Circle::new((x + 10, y), 5, RED.filled()));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(&e)?;
+    root.present().map_err(&e)
+}

@@ -1,0 +1,262 @@
+//! Recorders: what a run writes while it runs (loads.csv, bond_breaks.csv, frames), each
+//! able to cut its file back to a checkpoint and append from there.
+
+use crate::error::IoError;
+use icetank_core::bonds::BondBreak;
+use icetank_core::{Vec3, World};
+use serde::{Deserialize, Serialize};
+use std::fs::{File, OpenOptions};
+use std::io::{BufRead, BufReader, BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+pub const LOADS_HEADER: &str = "time_s,fx_n,fy_n,fz_n,mx_nm,my_nm,mz_nm,contacts,broken_bonds";
+pub const BREAKS_HEADER: &str = "time_s,element_a,element_b,x_m,y_m,z_m,mode,normal_stress_pa,shear_stress_pa";
+
+/// Sums the per-step loads of one sample interval (samples are averages, not decimations).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LoadAccumulator {
+    pub force: Vec3,
+    pub moment: Vec3,
+    pub contacts: f64,
+    pub steps: u64,
+    /// Index of the sample being filled (sample k ends at (k+1)·interval).
+    pub sample: u64,
+}
+
+/// Opens a CSV for appending after cutting it back to its header and `rows` data rows.
+fn open_truncated(path: &Path, header: &str, rows: u64) -> Result<BufWriter<File>, IoError> {
+    let err = |e| IoError::file(path, e);
+    if rows == 0 || !path.exists() {
+        let mut f = BufWriter::new(File::create(path).map_err(err)?);
+        writeln!(f, "{header}").map_err(err)?;
+        return Ok(f);
+    }
+    let mut keep: u64 = 0;
+    {
+        let f = File::open(path).map_err(err)?;
+        let mut r = BufReader::new(f);
+        let mut line = String::new();
+        for _ in 0..=rows {
+            line.clear();
+            let n = r.read_line(&mut line).map_err(err)?;
+            if n == 0 || !line.ends_with('\n') {
+                return Err(IoError::Other(format!(
+                    "{} holds fewer rows than the checkpoint expects ({rows}); it was changed or lost",
+                    path.display()
+                )));
+            }
+            keep += n as u64;
+        }
+    }
+    let mut f = OpenOptions::new().write(true).open(path).map_err(err)?;
+    f.set_len(keep).map_err(err)?;
+    f.seek(SeekFrom::End(0)).map_err(err)?;
+    Ok(BufWriter::new(f))
+}
+
+/// loads.csv: force (N) and moment about the reference point (N·m) that the ice exerts on the
+/// structure, averaged over each sample interval, with the contact count (average) and the
+/// broken-bond count (cumulative). Time is tow time, s.
+pub struct LoadRecorder {
+    file: BufWriter<File>,
+    path: PathBuf,
+    interval: f64,
+    pub acc: LoadAccumulator,
+    pub rows: u64,
+}
+
+impl LoadRecorder {
+    pub fn open(path: &Path, interval: f64, rows: u64, acc: LoadAccumulator) -> Result<Self, IoError> {
+        Ok(LoadRecorder { file: open_truncated(path, LOADS_HEADER, rows)?, path: path.into(), interval, acc, rows })
+    }
+
+    /// Adds the step that ended at tow time `t`.
+    pub fn record(&mut self, t: f64, world: &World) -> Result<(), IoError> {
+        let Some(s) = world.structures.first() else { return Ok(()) };
+        let a = &mut self.acc;
+        a.force += s.load.force;
+        a.moment += s.load.moment;
+        a.contacts += s.load.contacts as f64;
+        a.steps += 1;
+        let end = (a.sample + 1) as f64 * self.interval;
+        if t >= end - 1e-9 * self.interval {
+            let k = 1.0 / a.steps as f64;
+            let (f, m) = (a.force * k, a.moment * k);
+            let row = format!(
+                "{:.6},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.3},{}",
+                end,
+                f.x,
+                f.y,
+                f.z,
+                m.x,
+                m.y,
+                m.z,
+                a.contacts * k,
+                world.broken
+            );
+            writeln!(self.file, "{row}").map_err(|e| IoError::file(&self.path, e))?;
+            self.rows += 1;
+            let next = ((t / self.interval).floor() as u64).max(a.sample + 1);
+            *a = LoadAccumulator { sample: next, ..Default::default() };
+        }
+        Ok(())
+    }
+
+    pub fn flush(&mut self) -> Result<(), IoError> {
+        self.file.flush().map_err(|e| IoError::file(&self.path, e))?;
+        self.file.get_ref().sync_data().map_err(|e| IoError::file(&self.path, e))
+    }
+}
+
+/// bond_breaks.csv: one row per failed bond (tow time, stable element ids, bond centre in m,
+/// mode, σ_max and τ_max in Pa).
+pub struct BreakRecorder {
+    file: BufWriter<File>,
+    path: PathBuf,
+    pub rows: u64,
+}
+
+impl BreakRecorder {
+    pub fn open(path: &Path, rows: u64) -> Result<Self, IoError> {
+        Ok(BreakRecorder { file: open_truncated(path, BREAKS_HEADER, rows)?, path: path.into(), rows })
+    }
+
+    pub fn record(&mut self, settle: f64, breaks: &[BondBreak]) -> Result<(), IoError> {
+        for b in breaks {
+            writeln!(
+                self.file,
+                "{:.6},{},{},{:.6},{:.6},{:.6},{},{:.6e},{:.6e}",
+                b.time - settle,
+                b.labels.0,
+                b.labels.1,
+                b.position.x,
+                b.position.y,
+                b.position.z,
+                b.mode.as_str(),
+                b.normal_stress,
+                b.shear_stress
+            )
+            .map_err(|e| IoError::file(&self.path, e))?;
+            self.rows += 1;
+        }
+        Ok(())
+    }
+
+    pub fn flush(&mut self) -> Result<(), IoError> {
+        self.file.flush().map_err(|e| IoError::file(&self.path, e))?;
+        self.file.get_ref().sync_data().map_err(|e| IoError::file(&self.path, e))
+    }
+}
+
+/// Particle and structure frames for ParaView: frames/particles_NNNN.vtu (points with radius,
+/// velocity, intact bond count, floe id, element id) and frames/structure_NNNN.vtu (the mesh
+/// at that instant), listed in frames.pvd.
+pub struct FrameRecorder {
+    dir: PathBuf,
+    pub times: Vec<f64>,
+}
+
+impl FrameRecorder {
+    pub fn open(run_dir: &Path, times: Vec<f64>) -> Result<Self, IoError> {
+        let dir = run_dir.join("frames");
+        std::fs::create_dir_all(&dir).map_err(|e| IoError::file(&dir, e))?;
+        // Frames past a checkpoint are dropped.
+        let r = FrameRecorder { dir, times };
+        if let Ok(entries) = std::fs::read_dir(&r.dir) {
+            for e in entries.flatten() {
+                let name = e.file_name().to_string_lossy().to_string();
+                if let Some(k) =
+                    name.strip_suffix(".vtu").and_then(|s| s.rsplit('_').next()).and_then(|s| s.parse::<usize>().ok())
+                {
+                    if k >= r.times.len() {
+                        let _ = std::fs::remove_file(e.path());
+                    }
+                }
+            }
+        }
+        r.write_pvd(run_dir)?;
+        Ok(r)
+    }
+
+    pub fn write(&mut self, run_dir: &Path, t: f64, world: &World) -> Result<(), IoError> {
+        let k = self.times.len();
+        write_particles_vtu(&self.dir.join(format!("particles_{k:04}.vtu")), world)?;
+        write_structure_vtu(&self.dir.join(format!("structure_{k:04}.vtu")), world)?;
+        self.times.push(t);
+        self.write_pvd(run_dir)
+    }
+
+    fn write_pvd(&self, run_dir: &Path) -> Result<(), IoError> {
+        let mut s = String::from(
+            "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <Collection>\n",
+        );
+        for (k, t) in self.times.iter().enumerate() {
+            s += &format!("    <DataSet timestep=\"{t}\" part=\"0\" file=\"frames/particles_{k:04}.vtu\"/>\n");
+            s += &format!("    <DataSet timestep=\"{t}\" part=\"1\" file=\"frames/structure_{k:04}.vtu\"/>\n");
+        }
+        s += "  </Collection>\n</VTKFile>\n";
+        let path = run_dir.join("frames.pvd");
+        std::fs::write(&path, s).map_err(|e| IoError::file(&path, e))
+    }
+}
+
+fn export(path: &Path, piece: vtkio::model::UnstructuredGridPiece) -> Result<(), IoError> {
+    use vtkio::model::*;
+    let vtk = Vtk {
+        version: Version::new((1, 0)),
+        title: String::new(),
+        byte_order: ByteOrder::LittleEndian,
+        file_path: None,
+        data: DataSet::inline(piece),
+    };
+    vtk.export(path).map_err(|e| IoError::Other(format!("{}: cannot write the frame: {e:?}", path.display())))
+}
+
+pub fn write_particles_vtu(path: &Path, world: &World) -> Result<(), IoError> {
+    use vtkio::model::*;
+    let p = &world.particles;
+    let n = p.len();
+    let points: Vec<f64> = p.positions.iter().flat_map(|x| x.to_array()).collect();
+    let intact = world.bonds.intact_per_particle(n);
+    let piece = UnstructuredGridPiece {
+        points: IOBuffer::F64(points),
+        cells: Cells {
+            cell_verts: VertexNumbers::XML { connectivity: (0..n as u64).collect(), offsets: (1..=n as u64).collect() },
+            types: vec![CellType::Vertex; n],
+        },
+        data: Attributes {
+            point: vec![
+                Attribute::scalars("radius", 1).with_data(IOBuffer::F64(p.radii.clone())),
+                Attribute::vectors("velocity")
+                    .with_data(IOBuffer::F64(p.velocities.iter().flat_map(|v| v.to_array()).collect())),
+                Attribute::scalars("intact_bonds", 1)
+                    .with_data(IOBuffer::I32(intact.iter().map(|&c| c as i32).collect())),
+                Attribute::scalars("floe", 1).with_data(IOBuffer::I32(p.floes.iter().map(|&f| f as i32).collect())),
+                Attribute::scalars("element", 1).with_data(IOBuffer::I32(p.labels.iter().map(|&l| l as i32).collect())),
+            ],
+            cell: vec![],
+        },
+    };
+    export(path, piece)
+}
+
+pub fn write_structure_vtu(path: &Path, world: &World) -> Result<(), IoError> {
+    use vtkio::model::*;
+    let mut points = Vec::new();
+    let mut conn = Vec::new();
+    for s in &world.structures {
+        let base = (points.len() / 3) as u64;
+        points.extend(s.mesh.vertices.iter().flat_map(|v| (*v + s.position).to_array()));
+        conn.extend(s.mesh.triangles.iter().flat_map(|t| t.map(|i| base + i as u64)));
+    }
+    let nt = conn.len() / 3;
+    let piece = UnstructuredGridPiece {
+        points: IOBuffer::F64(points),
+        cells: Cells {
+            cell_verts: VertexNumbers::XML { connectivity: conn, offsets: (1..=nt as u64).map(|k| 3 * k).collect() },
+            types: vec![CellType::Triangle; nt],
+        },
+        data: Attributes::new(),
+    };
+    export(path, piece)
+}

@@ -1,0 +1,186 @@
+//! Statistics of a load history as written in loads.csv, and the Lindqvist check, in the
+//! shape summary.json and `icetank stats --json` share.
+
+use crate::case::{Case, StructureKind};
+use crate::error::IoError;
+use icetank_core::analysis::lindqvist::{LindqvistInput, LindqvistResult, lindqvist};
+use icetank_core::analysis::stats::{PeakRule, Statistics, statistics, window};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// A load history: tow time (s) and the six components (N, N·m).
+#[derive(Clone, Debug, Default)]
+pub struct LoadHistory {
+    pub times: Vec<f64>,
+    /// fx, fy, fz, mx, my, mz.
+    pub components: [Vec<f64>; 6],
+    pub contacts: Vec<f64>,
+    pub broken: Vec<f64>,
+}
+
+pub const COMPONENTS: [&str; 6] = ["fx", "fy", "fz", "mx", "my", "mz"];
+
+/// Reads loads.csv (the columns named in its header, at least time_s and fx_n).
+pub fn read_loads(path: &Path) -> Result<LoadHistory, IoError> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| IoError::Other(format!("{}: {e}", path.display())))?;
+    let headers = r.headers().map_err(|e| IoError::Other(format!("{}: {e}", path.display())))?.clone();
+    let col = |name: &str| headers.iter().position(|h| h == name);
+    let t_col = col("time_s").ok_or_else(|| IoError::Other(format!("{}: no time_s column", path.display())))?;
+    let names = ["fx_n", "fy_n", "fz_n", "mx_nm", "my_nm", "mz_nm"];
+    let cols: Vec<Option<usize>> = names.iter().map(|n| col(n)).collect();
+    if cols[0].is_none() {
+        return Err(IoError::Other(format!(
+            "{}: no fx_n column (expected header {})",
+            path.display(),
+            crate::recorders::LOADS_HEADER
+        )));
+    }
+    let (c_col, b_col) = (col("contacts"), col("broken_bonds"));
+    let mut h = LoadHistory::default();
+    for (row, rec) in r.records().enumerate() {
+        let rec = rec.map_err(|e| IoError::Other(format!("{}: row {}: {e}", path.display(), row + 2)))?;
+        let get = |c: Option<usize>| -> Result<f64, IoError> {
+            match c {
+                None => Ok(0.0),
+                Some(c) => rec.get(c).unwrap_or("").trim().parse::<f64>().map_err(|_| {
+                    IoError::Other(format!(
+                        "{}: row {}: `{}` is not a number",
+                        path.display(),
+                        row + 2,
+                        rec.get(c).unwrap_or("")
+                    ))
+                }),
+            }
+        };
+        h.times.push(get(Some(t_col))?);
+        for (k, c) in cols.iter().enumerate() {
+            h.components[k].push(get(*c)?);
+        }
+        h.contacts.push(get(c_col)?);
+        h.broken.push(get(b_col)?);
+    }
+    Ok(h)
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ComponentStats {
+    pub mean: f64,
+    pub std: f64,
+    pub max: f64,
+    pub min: f64,
+    pub mean_peak: f64,
+    pub n_peaks: usize,
+    pub dominant_frequency_hz: f64,
+}
+
+impl From<Statistics> for ComponentStats {
+    fn from(s: Statistics) -> Self {
+        ComponentStats {
+            mean: s.mean,
+            std: s.std,
+            max: s.max,
+            min: s.min,
+            mean_peak: s.mean_peak,
+            n_peaks: s.n_peaks,
+            dominant_frequency_hz: s.dominant_frequency,
+        }
+    }
+}
+
+/// Ice resistance: the positive magnitude −F_x of the load on a structure towed in +x.
+#[derive(Clone, Debug, Serialize)]
+pub struct IceLoad {
+    pub mean: f64,
+    pub max: f64,
+    pub mean_peak: f64,
+    pub std: f64,
+    pub note: &'static str,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct StatsReport {
+    pub window_s: [f64; 2],
+    pub samples: usize,
+    pub load: BTreeMap<String, ComponentStats>,
+    pub ice_load_n: IceLoad,
+    pub peak_rule: PeakRule,
+}
+
+/// Statistics of every component over [t0, t1] (tow time).
+pub fn stats_report(h: &LoadHistory, w: [f64; 2], rule: &PeakRule) -> Result<StatsReport, IoError> {
+    let r = window(&h.times, w[0], w[1]);
+    if r.len() < 2 {
+        return Err(IoError::Other(format!(
+            "the window [{}, {}] s holds {} samples; the history covers [{}, {}] s",
+            w[0],
+            w[1],
+            r.len(),
+            h.times.first().copied().unwrap_or(0.0),
+            h.times.last().copied().unwrap_or(0.0)
+        )));
+    }
+    let t = &h.times[r.clone()];
+    let mut load = BTreeMap::new();
+    for (k, name) in COMPONENTS.iter().enumerate() {
+        load.insert(name.to_string(), statistics(t, &h.components[k][r.clone()], rule).into());
+    }
+    let resistance: Vec<f64> = h.components[0][r.clone()].iter().map(|f| -f).collect();
+    let s = statistics(t, &resistance, rule);
+    Ok(StatsReport {
+        window_s: w,
+        samples: r.len(),
+        load,
+        ice_load_n: IceLoad {
+            mean: s.mean,
+            max: s.max,
+            mean_peak: s.mean_peak,
+            std: s.std,
+            note: "ice resistance: the positive magnitude -F_x (N) of the load on a structure towed in +x",
+        },
+        peak_rule: *rule,
+    })
+}
+
+/// Lindqvist's resistance for a ship case, with the inputs it used.
+#[derive(Clone, Debug, Serialize)]
+pub struct LindqvistReport {
+    pub inputs: LindqvistInput,
+    #[serde(flatten)]
+    pub result: LindqvistResult,
+    /// Where E came from.
+    pub modulus_source: String,
+}
+
+/// Lindqvist inputs of a case: ships only (the Wass bow), and only with a measured flexural
+/// strength. E is the measured modulus when given, else the element modulus (stated).
+pub fn lindqvist_for_case(c: &Case) -> Result<LindqvistReport, String> {
+    let s = &c.structure;
+    let bow = match (s.kind, &s.wass_bow) {
+        (StructureKind::WassBow, Some(b)) => b,
+        _ => return Err("Lindqvist's formula is for ship bows (structure.kind = \"wass_bow\")".into()),
+    };
+    let sigma_f =
+        c.ice.measured.flexural_strength.ok_or(
+            "Lindqvist needs ice.measured.flexural_strength (Pa), the flexural strength of the ice".to_string(),
+        )?;
+    let (modulus, source) = match c.ice.measured.modulus {
+        Some(e) => (e, "ice.measured.modulus".to_string()),
+        None => {
+            (c.ice.material.elastic_modulus, "ice.material.elastic_modulus (no ice.measured.modulus given)".to_string())
+        }
+    };
+    let inputs = LindqvistInput {
+        thickness: c.ice.thickness,
+        flexural_strength: sigma_f,
+        modulus,
+        poisson: c.ice.material.poisson,
+        breadth: bow.breadth_front,
+        stem_angle_deg: bow.stem_angle,
+        waterline_angle_deg: bow.waterline_angle,
+        friction: s.friction,
+        speed: s.speed,
+        water_density: c.tank.water_density,
+    };
+    Ok(LindqvistReport { inputs, result: lindqvist(&inputs), modulus_source: source })
+}

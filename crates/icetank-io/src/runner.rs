@@ -1,0 +1,424 @@
+//! Running a case: the time loop with its recorders, progress, checkpoints, interrupts and
+//! the final summary. The CLI supplies the progress display and the interrupt flag.
+
+use crate::build::{Built, RunPlan};
+use crate::case::LoadedCase;
+use crate::checkpoint::{Checkpoint, Interval, RecorderState, read_checkpoint, write_checkpoint};
+use crate::error::IoError;
+use crate::recorders::{BreakRecorder, FrameRecorder, LoadRecorder};
+use crate::report::{lindqvist_for_case, read_loads, stats_report};
+use icetank_core::World;
+use icetank_core::analysis::stats::PeakRule;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// What the progress display is told, a few times a second.
+#[derive(Clone, Debug)]
+pub struct Progress {
+    /// Tow time (negative while settling), s.
+    pub tow_time: f64,
+    pub duration: f64,
+    pub steps: u64,
+    pub total_steps: u64,
+    pub steps_per_s: f64,
+    pub broken: usize,
+}
+
+pub struct RunOptions {
+    pub out: PathBuf,
+    pub threads: usize,
+    pub checkpoint: Option<Interval>,
+    /// Set from a signal handler: checkpoint, flush and stop.
+    pub interrupt: Arc<AtomicBool>,
+    /// Stop (as if interrupted) after this many steps: tests of resume.
+    pub stop_after_steps: Option<u64>,
+}
+
+#[derive(Debug)]
+pub enum RunOutcome {
+    Finished(Box<Summary>),
+    Interrupted { steps: u64 },
+}
+
+/// Why a run stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Io(#[from] IoError),
+    #[error("the run stopped: {0}")]
+    Engine(#[from] icetank_core::EngineError),
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub case: String,
+    pub preset: Option<String>,
+    pub seed: u64,
+    pub code_version: String,
+    pub overrides: Vec<(String, String)>,
+    pub n_particles: usize,
+    pub n_bonds: usize,
+    pub radius_m: f64,
+    pub layers: u32,
+    pub thickness_m: f64,
+    pub dt_s: f64,
+    pub dt_critical_s: f64,
+    pub steps: u64,
+    /// Simulated time including settling, s.
+    pub simulated_s: f64,
+    pub settle_s: f64,
+    pub wall_s: f64,
+    pub threads: usize,
+    pub particle_steps_per_s: f64,
+    pub window_s: [f64; 2],
+    pub load: std::collections::BTreeMap<String, crate::report::ComponentStats>,
+    pub ice_load_n: crate::report::IceLoad,
+    pub bonds: BondCounts,
+    pub n_floes: usize,
+    pub ice_concentration: Option<f64>,
+    pub lindqvist: Option<crate::report::LindqvistReport>,
+    pub full_scale: Option<FullScale>,
+    pub units: &'static str,
+    pub warnings: Vec<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct BondCounts {
+    pub initial: usize,
+    pub broken: usize,
+}
+
+/// The ice loads at full scale (Froude–Cauchy, forces × λ³).
+#[derive(Clone, Debug, Serialize)]
+pub struct FullScale {
+    pub scale: f64,
+    pub ice_load_mean_n: f64,
+    pub ice_load_max_n: f64,
+    pub speed_m_s: f64,
+    pub thickness_m: f64,
+}
+
+const STATUS: &str = "status";
+
+fn set_status(dir: &Path, s: &str) -> Result<(), IoError> {
+    let p = dir.join(STATUS);
+    std::fs::write(&p, format!("{s}\n")).map_err(|e| IoError::file(&p, e))
+}
+
+/// Starts a fresh run of a built case into `opts.out`.
+pub fn run_case(
+    lc: &LoadedCase,
+    built: Built,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<RunOutcome, RunError> {
+    let dir = &opts.out;
+    std::fs::create_dir_all(dir).map_err(|e| IoError::file(dir, e))?;
+    // A directory that holds a summary is a finished run; a rerun replaces its outputs.
+    for f in ["summary.json", "checkpoint.bin", "checkpoint.prev.bin", "loads.png", "frames.pvd"] {
+        let _ = std::fs::remove_file(dir.join(f));
+    }
+    let _ = std::fs::remove_dir_all(dir.join("frames"));
+    let _ = std::fs::remove_dir_all(dir.join("snapshots"));
+    set_status(dir, "running")?;
+    write_case_as_run(lc, &built, dir)?;
+    let Built { mut world, info, plan } = built;
+    world.prepare();
+    let state = RecorderState::default();
+    drive(lc, &mut world, &plan, info.warnings.clone(), state, opts, progress)
+}
+
+/// Continues a stopped run from its latest checkpoint; outputs are cut back to the checkpoint
+/// and appended from there.
+pub fn resume_case(
+    lc: &LoadedCase,
+    plan: &RunPlan,
+    warnings: Vec<String>,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<RunOutcome, RunError> {
+    let cp = read_checkpoint(&opts.out)?;
+    let _ = std::fs::remove_file(opts.out.join("summary.json"));
+    set_status(&opts.out, "running")?;
+    let mut world = cp.world;
+    drive(lc, &mut world, plan, warnings, cp.recorders, opts, progress)
+}
+
+fn write_case_as_run(lc: &LoadedCase, built: &Built, dir: &Path) -> Result<(), IoError> {
+    let mut table = lc.table.clone();
+    table.remove("presets");
+    let info = &built.info;
+    let mut derived = toml::Table::new();
+    derived.insert("preset".into(), toml::Value::String(lc.preset.clone().unwrap_or_else(|| "none".into())));
+    derived.insert("radius_m".into(), toml::Value::Float(info.radius_m));
+    derived.insert("layers".into(), toml::Value::Integer(info.layers as i64));
+    derived.insert("thickness_m".into(), toml::Value::Float(info.thickness_m));
+    derived.insert("n_particles".into(), toml::Value::Integer(info.n_particles as i64));
+    derived.insert("n_bonds".into(), toml::Value::Integer(info.n_bonds as i64));
+    derived.insert("dt_s".into(), toml::Value::Float(info.dt_s));
+    derived.insert("dt_critical_s".into(), toml::Value::Float(info.dt_critical_s));
+    derived
+        .insert("window_s".into(), toml::Value::Array(info.window_s.iter().map(|v| toml::Value::Float(*v)).collect()));
+    let sets: Vec<toml::Value> = lc.overrides.iter().map(|(k, v)| toml::Value::String(format!("{k}={v}"))).collect();
+    derived.insert("overrides".into(), toml::Value::Array(sets));
+    table.insert("derived".into(), toml::Value::Table(derived));
+    // The dt actually used, so a rerun of this file is the same run.
+    if let Some(run) = table.get_mut("run").and_then(|r| r.as_table_mut()) {
+        run.insert("dt".into(), toml::Value::Float(info.dt_s));
+    }
+    if let Some(mesh) = table.get_mut("structure").and_then(|s| s.get_mut("mesh")).and_then(|m| m.as_table_mut()) {
+        if let Some(toml::Value::String(f)) = mesh.get("file").cloned() {
+            let abs = lc.base_dir().join(&f);
+            let abs = abs.canonicalize().unwrap_or(abs);
+            mesh.insert("file".into(), toml::Value::String(abs.display().to_string()));
+        }
+    }
+    let text = format!(
+        "# The case as run by icetank {} (extends, preset and --set applied; [derived] is ignored on input).\n{}",
+        env!("CARGO_PKG_VERSION"),
+        toml::to_string_pretty(&table).map_err(|e| IoError::Other(format!("cannot write the case as run: {e}")))?
+    );
+    let p = dir.join("case.toml");
+    std::fs::write(&p, text).map_err(|e| IoError::file(&p, e))
+}
+
+fn drive(
+    lc: &LoadedCase,
+    world: &mut World,
+    plan: &RunPlan,
+    warnings: Vec<String>,
+    state: RecorderState,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<RunOutcome, RunError> {
+    let dir = &opts.out;
+    let dt = world.params.dt;
+    let total = ((plan.settle + plan.duration) / dt).ceil() as u64;
+    let mut loads = LoadRecorder::open(
+        &dir.join("loads.csv"),
+        plan.sample_interval,
+        state.load_rows,
+        state.load_accumulator.clone(),
+    )?;
+    let mut breaks = BreakRecorder::open(&dir.join("bond_breaks.csv"), state.break_rows)?;
+    let frame_times_done: Vec<f64> = (0..state.frames_written).map(|k| k as f64 * plan.frame_interval).collect();
+    let mut frames = FrameRecorder::open(dir, frame_times_done)?;
+    let snap_dir = dir.join("snapshots");
+    std::fs::create_dir_all(&snap_dir).map_err(|e| IoError::file(&snap_dir, e))?;
+    let mut snapshots_written = state.snapshots_written;
+    let title = format!("{} ({})", lc.case.name, lc.preset.as_deref().unwrap_or("as written"));
+
+    let started = Instant::now();
+    let wall_before = state.wall_s;
+    let steps_at_start = world.steps;
+    let mut last_report = Instant::now();
+    let mut last_checkpoint_wall = Instant::now();
+    let mut last_checkpoint_sim = world.time;
+    let interval = opts.checkpoint.unwrap_or(Interval::WallClock(300.0));
+    let checkpoint = |world: &World,
+                      loads: &mut LoadRecorder,
+                      breaks: &mut BreakRecorder,
+                      frames: &FrameRecorder,
+                      snaps: u64,
+                      wall: f64|
+     -> Result<(), IoError> {
+        loads.flush()?;
+        breaks.flush()?;
+        let cp = Checkpoint {
+            world: world.clone(),
+            recorders: RecorderState {
+                load_rows: loads.rows,
+                load_accumulator: loads.acc.clone(),
+                break_rows: breaks.rows,
+                frames_written: frames.times.len() as u64,
+                snapshots_written: snaps,
+                wall_s: wall,
+            },
+        };
+        write_checkpoint(dir, &cp)
+    };
+
+    let result: Result<(), RunError> = (|| {
+        while world.steps < total {
+            if let Err(e) = world.step() {
+                return Err(e.into());
+            }
+            let t = world.time - plan.settle;
+            let new_breaks = world.take_breaks();
+            if !new_breaks.is_empty() {
+                breaks.record(plan.settle, &new_breaks)?;
+            }
+            if t > -0.5 * dt {
+                let load = world.structures.first().map(|s| s.load);
+                if let Some(l) = load {
+                    if !(l.force.is_finite() && l.moment.is_finite()) {
+                        world.check()?;
+                        return Err(IoError::Other(format!(
+                            "step {}: the structure load is not finite; the state is unstable (lower run.dt)",
+                            world.steps
+                        ))
+                        .into());
+                    }
+                }
+                loads.record(t, world)?;
+                if plan.frame_interval > 0.0 {
+                    let next = frames.times.len() as f64 * plan.frame_interval;
+                    if t >= next - 0.5 * dt && next <= plan.duration + 0.5 * dt {
+                        world.check()?;
+                        frames.write(dir, next, world)?;
+                    }
+                }
+                if let Some(&ts) = plan.snapshot_times.get(snapshots_written as usize) {
+                    if t >= ts - 0.5 * dt {
+                        world.check()?;
+                        let p = snap_dir.join(format!("snapshot_{:02}_t{:06.2}s.png", snapshots_written, ts));
+                        crate::plots::plot_snapshot(&p, world, ts, &title)?;
+                        snapshots_written += 1;
+                    }
+                }
+            }
+            let stop_now =
+                opts.interrupt.load(Ordering::Relaxed) || opts.stop_after_steps.is_some_and(|s| world.steps >= s);
+            let due = match interval {
+                Interval::Simulated(s) => world.time - last_checkpoint_sim >= s - 0.5 * dt,
+                Interval::WallClock(s) => last_checkpoint_wall.elapsed().as_secs_f64() >= s,
+            };
+            if due || stop_now {
+                checkpoint(
+                    world,
+                    &mut loads,
+                    &mut breaks,
+                    &frames,
+                    snapshots_written,
+                    wall_before + started.elapsed().as_secs_f64(),
+                )?;
+                last_checkpoint_wall = Instant::now();
+                last_checkpoint_sim = world.time;
+            }
+            if stop_now {
+                return Ok(());
+            }
+            if last_report.elapsed().as_secs_f64() > 0.2 || world.steps == total {
+                let el = started.elapsed().as_secs_f64().max(1e-9);
+                progress(&Progress {
+                    tow_time: t,
+                    duration: plan.duration,
+                    steps: world.steps,
+                    total_steps: total,
+                    steps_per_s: (world.steps - steps_at_start) as f64 / el,
+                    broken: world.broken,
+                });
+                last_report = Instant::now();
+            }
+        }
+        world.check()?;
+        Ok(())
+    })();
+    loads.flush()?;
+    breaks.flush()?;
+    if let Err(e) = result {
+        set_status(dir, &format!("failed: {e}"))?;
+        return Err(e);
+    }
+    if world.steps < total {
+        set_status(
+            dir,
+            &format!(
+                "interrupted at step {} of {total}: resume with `icetank run --resume {}`",
+                world.steps,
+                dir.display()
+            ),
+        )?;
+        return Ok(RunOutcome::Interrupted { steps: world.steps });
+    }
+    let wall = wall_before + started.elapsed().as_secs_f64();
+    let summary = summarise(lc, dir, world, plan, warnings, wall, opts.threads)?;
+    let p = dir.join("summary.json");
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| IoError::Other(e.to_string()))?;
+    std::fs::write(&p, json + "\n").map_err(|e| IoError::file(&p, e))?;
+    set_status(dir, "finished")?;
+    Ok(RunOutcome::Finished(Box::new(summary)))
+}
+
+fn summarise(
+    lc: &LoadedCase,
+    dir: &Path,
+    world: &World,
+    plan: &RunPlan,
+    mut warnings: Vec<String>,
+    wall: f64,
+    threads: usize,
+) -> Result<Summary, IoError> {
+    let h = read_loads(&dir.join("loads.csv"))?;
+    let report = stats_report(&h, plan.window, &PeakRule::default())?;
+    crate::plots::plot_loads(
+        &dir.join("loads.png"),
+        &h,
+        plan.window,
+        Some(report.ice_load_n.mean),
+        &format!("{} ({}): ice load on the structure", lc.case.name, lc.preset.as_deref().unwrap_or("as written")),
+    )?;
+    let c = &lc.case;
+    let lindqvist = match lindqvist_for_case(c) {
+        Ok(l) => Some(l),
+        Err(why) => {
+            if c.structure.kind == crate::case::StructureKind::WassBow {
+                warnings.push(format!("no Lindqvist value: {why}"));
+            }
+            None
+        }
+    };
+    let full_scale = c.scale.map(|l| FullScale {
+        scale: l,
+        ice_load_mean_n: report.ice_load_n.mean * l.powi(3),
+        ice_load_max_n: report.ice_load_n.max * l.powi(3),
+        speed_m_s: c.structure.speed * l.sqrt(),
+        thickness_m: c.ice.thickness * l,
+    });
+    let n = world.particles.len();
+    let radius = world.particles.radii.first().copied().unwrap_or(0.0);
+    let layers = match (c.ice.layers, c.ice.radius) {
+        (Some(k), _) => k,
+        (None, Some(r)) => icetank_core::lattice::layers_for_radius(c.ice.thickness, r),
+        _ => 0,
+    };
+    Ok(Summary {
+        case: c.name.clone(),
+        preset: lc.preset.clone(),
+        seed: c.seed,
+        code_version: env!("CARGO_PKG_VERSION").to_string(),
+        overrides: lc.overrides.clone(),
+        n_particles: n,
+        n_bonds: world.bonds.len(),
+        radius_m: radius,
+        layers,
+        thickness_m: icetank_core::lattice::thickness_of(radius, layers),
+        dt_s: world.params.dt,
+        dt_critical_s: world.critical_time_step(),
+        steps: world.steps,
+        simulated_s: world.time,
+        settle_s: plan.settle,
+        wall_s: wall,
+        threads,
+        particle_steps_per_s: n as f64 * world.steps as f64 / wall.max(1e-9),
+        window_s: report.window_s,
+        load: report.load,
+        ice_load_n: report.ice_load_n,
+        bonds: BondCounts { initial: world.bonds.len(), broken: world.broken },
+        n_floes: world.particles.floes.iter().copied().max().unwrap_or(0) as usize,
+        ice_concentration: None,
+        lindqvist,
+        full_scale,
+        units: "SI: m, kg, s, N, N·m, Pa; loads are the force and moment the ice exerts on the structure, moments about its reference point; times are tow time (0 at the start of the tow)",
+        warnings,
+    })
+}
+
+/// Statistics of a finished run directory (used by `icetank stats`).
+pub fn summary_stats(dir: &Path, window: [f64; 2]) -> Result<crate::report::StatsReport, IoError> {
+    let h = read_loads(&dir.join("loads.csv"))?;
+    stats_report(&h, window, &PeakRule::default())
+}
