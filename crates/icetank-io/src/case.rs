@@ -724,13 +724,13 @@ pub fn validate(c: &Case) -> Result<(), (String, String)> {
     check("run.sample_rate", r.sample_rate, 1.0, 1e6, "the load sample rate (Hz)")?;
     check("run.frame_interval", r.frame_interval, 0.0, 1e5, "the frame interval (s, 0 = none)")?;
     check("run.snapshots", r.snapshots as f64, 0.0, 100.0, "the number of snapshots")?;
-    if let Some([a, b]) = r.window {
-        if !(a.is_finite() && b.is_finite() && a < b) {
-            return Err((
-                "run.window".into(),
-                format!("[{a}, {b}] is not valid: give [t0, t1] with t0 < t1 (s of tow time)"),
-            ));
-        }
+    if let Some([a, b]) = r.window
+        && !(a.is_finite() && b.is_finite() && a < b)
+    {
+        return Err((
+            "run.window".into(),
+            format!("[{a}, {b}] is not valid: give [t0, t1] with t0 < t1 (s of tow time)"),
+        ));
     }
     if let Some(v) = &r.checkpoint_every {
         crate::checkpoint::Interval::parse(v).map_err(|m| ("run.checkpoint_every".to_string(), m))?;

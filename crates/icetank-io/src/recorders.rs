@@ -167,10 +167,9 @@ impl FrameRecorder {
                 let name = e.file_name().to_string_lossy().to_string();
                 if let Some(k) =
                     name.strip_suffix(".vtu").and_then(|s| s.rsplit('_').next()).and_then(|s| s.parse::<usize>().ok())
+                    && k >= r.times.len()
                 {
-                    if k >= r.times.len() {
-                        let _ = std::fs::remove_file(e.path());
-                    }
+                    let _ = std::fs::remove_file(e.path());
                 }
             }
         }

@@ -169,12 +169,12 @@ fn write_case_as_run(lc: &LoadedCase, built: &Built, dir: &Path) -> Result<(), I
     if let Some(run) = table.get_mut("run").and_then(|r| r.as_table_mut()) {
         run.insert("dt".into(), toml::Value::Float(info.dt_s));
     }
-    if let Some(mesh) = table.get_mut("structure").and_then(|s| s.get_mut("mesh")).and_then(|m| m.as_table_mut()) {
-        if let Some(toml::Value::String(f)) = mesh.get("file").cloned() {
-            let abs = lc.base_dir().join(&f);
-            let abs = abs.canonicalize().unwrap_or(abs);
-            mesh.insert("file".into(), toml::Value::String(abs.display().to_string()));
-        }
+    if let Some(mesh) = table.get_mut("structure").and_then(|s| s.get_mut("mesh")).and_then(|m| m.as_table_mut())
+        && let Some(toml::Value::String(f)) = mesh.get("file").cloned()
+    {
+        let abs = lc.base_dir().join(&f);
+        let abs = abs.canonicalize().unwrap_or(abs);
+        mesh.insert("file".into(), toml::Value::String(abs.display().to_string()));
     }
     let text = format!(
         "# The case as run by icetank {} (extends, preset and --set applied; [derived] is ignored on input).\n{}",
@@ -252,16 +252,15 @@ fn drive(
                 breaks.record(plan.settle, &new_breaks)?;
             }
             if t > -0.5 * dt {
-                let load = world.structures.first().map(|s| s.load);
-                if let Some(l) = load {
-                    if !(l.force.is_finite() && l.moment.is_finite()) {
-                        world.check()?;
-                        return Err(IoError::Other(format!(
-                            "step {}: the structure load is not finite; the state is unstable (lower run.dt)",
-                            world.steps
-                        ))
-                        .into());
-                    }
+                if let Some(l) = world.structures.first().map(|s| s.load)
+                    && !(l.force.is_finite() && l.moment.is_finite())
+                {
+                    world.check()?;
+                    return Err(IoError::Other(format!(
+                        "step {}: the structure load is not finite; the state is unstable (lower run.dt)",
+                        world.steps
+                    ))
+                    .into());
                 }
                 loads.record(t, world)?;
                 if plan.frame_interval > 0.0 {
@@ -271,13 +270,13 @@ fn drive(
                         frames.write(dir, next, world)?;
                     }
                 }
-                if let Some(&ts) = plan.snapshot_times.get(snapshots_written as usize) {
-                    if t >= ts - 0.5 * dt {
-                        world.check()?;
-                        let p = snap_dir.join(format!("snapshot_{:02}_t{:06.2}s.png", snapshots_written, ts));
-                        crate::plots::plot_snapshot(&p, world, ts, &title)?;
-                        snapshots_written += 1;
-                    }
+                if let Some(&ts) = plan.snapshot_times.get(snapshots_written as usize)
+                    && t >= ts - 0.5 * dt
+                {
+                    world.check()?;
+                    let p = snap_dir.join(format!("snapshot_{:02}_t{:06.2}s.png", snapshots_written, ts));
+                    crate::plots::plot_snapshot(&p, world, ts, &title)?;
+                    snapshots_written += 1;
                 }
             }
             let stop_now =

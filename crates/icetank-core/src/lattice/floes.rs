@@ -91,10 +91,9 @@ fn overlap_of(floes: &[Floe], k: usize, bounds: [Real; 4], gap: Real) -> Real {
         if j != k
             && (f.x - floes[k].x).abs() < f.side + floes[k].side
             && (f.y - floes[k].y).abs() < f.side + floes[k].side
+            && let Some((d, _)) = overlap(&ck, &f.corners(), gap)
         {
-            if let Some((d, _)) = overlap(&ck, &f.corners(), gap) {
-                sum += d;
-            }
+            sum += d;
         }
     }
     for (x, y) in ck {
