@@ -147,14 +147,17 @@ pub fn cmd_repeat(a: RepeatArgs) -> CliResult<()> {
 
 pub fn cmd_sweep(a: SweepArgs) -> CliResult<()> {
     let threads = set_threads(a.threads);
-    let lists: Vec<&String> = a.case_args.sets.iter().filter(|s| s.contains(',')).collect();
+    // key=v1,v2 sweeps; key=[a, b] is one TOML array value.
+    let is_list =
+        |s: &String| s.split_once('=').is_some_and(|(_, v)| v.contains(',') && !v.trim_start().starts_with('['));
+    let lists: Vec<&String> = a.case_args.sets.iter().filter(|s| is_list(s)).collect();
     if lists.len() != 1 {
         return Err(Failure::Input("give exactly one --set key=v1,v2,… to sweep".into()));
     }
     let (key, values) =
         lists[0].split_once('=').ok_or_else(|| Failure::Input(format!("--set {}: write key=v1,v2", lists[0])))?;
     let values: Vec<String> = values.split(',').map(|v| v.trim().to_string()).filter(|v| !v.is_empty()).collect();
-    let fixed: Vec<String> = a.case_args.sets.iter().filter(|s| !s.contains(',')).cloned().collect();
+    let fixed: Vec<String> = a.case_args.sets.iter().filter(|s| !is_list(s)).cloned().collect();
     let lc = load_case(&a.case, a.case_args.preset.as_deref(), &fixed)?;
     let out = a
         .out

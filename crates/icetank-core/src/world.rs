@@ -183,7 +183,7 @@ impl World {
         for s in &mut self.structures {
             s.candidates.built_at = None;
         }
-        self.update_neighbours();
+        self.update_neighbours().expect("a fresh world has no moved particles");
         self.compute_forces();
         self.ready = true;
     }
@@ -198,7 +198,7 @@ impl World {
         self.move_structures();
         self.timings.integration += t0.elapsed();
         let t1 = Instant::now();
-        self.update_neighbours();
+        self.update_neighbours()?;
         self.timings.neighbours += t1.elapsed();
         self.compute_forces();
         let t2 = Instant::now();
@@ -259,9 +259,15 @@ impl World {
     /// Rebuilds the contact list when anything moved more than half the skin (reordering
     /// particles by cell every `reorder_every` rebuilds), and the triangle candidates of
     /// structures that moved.
-    fn update_neighbours(&mut self) {
+    fn update_neighbours(&mut self) -> Result<(), EngineError> {
         let skin = self.neighbours.skin;
-        if self.neighbours.needs_rebuild(&self.particles.positions) {
+        let moved = self.neighbours.max_displacement(&self.particles.positions);
+        let r_max = self.particles.radii.iter().cloned().fold(0.0, f64::max);
+        if self.ready && !(moved < 10.0 * r_max) {
+            // Nothing moves a diameter in a few steps unless the state has blown up.
+            self.check()?;
+        }
+        if moved > 0.5 * skin {
             if self.params.reorder_every > 0 && self.rebuilds_since_reorder.is_multiple_of(self.params.reorder_every) {
                 self.reorder();
             }
@@ -277,6 +283,7 @@ impl World {
                 s.find_candidates(&self.neighbours.grid, &p.positions, &p.radii, &p.labels, 2.0 * skin);
             }
         }
+        Ok(())
     }
 
     /// Sorts particles by grid cell for memory locality and remaps every slot reference.

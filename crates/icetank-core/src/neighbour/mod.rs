@@ -40,11 +40,8 @@ impl CellGrid {
         let mut dims;
         loop {
             let ext = (hi - lo) / cell_size;
-            dims = [
-                (ext.x as usize + 1).min(MAX_CELLS_PER_AXIS),
-                (ext.y as usize + 1).min(MAX_CELLS_PER_AXIS),
-                (ext.z as usize + 1).min(MAX_CELLS_PER_AXIS),
-            ];
+            let axis = |e: f64| (e.min(MAX_CELLS_PER_AXIS as f64) as usize + 1).min(MAX_CELLS_PER_AXIS);
+            dims = [axis(ext.x), axis(ext.y), axis(ext.z)];
             // Sparse or exploded states get coarser cells instead of a huge grid.
             if dims[0] * dims[1] * dims[2] <= 8 * positions.len() + 4096 {
                 break;
@@ -195,10 +192,6 @@ impl Neighbours {
             return f64::INFINITY;
         }
         crate::parallel::max_indexed(positions.len(), |i| positions[i].distance_squared(self.reference[i])).sqrt()
-    }
-
-    pub fn needs_rebuild(&self, positions: &[Vec3]) -> bool {
-        self.max_displacement(positions) > 0.5 * self.skin
     }
 
     /// Rebuilds the grid and the contact list; tangential springs are carried over by the

@@ -1,0 +1,372 @@
+//! The icetank command end to end: every shipped case, bad input, the run directory, resume,
+//! determinism across threads, guards, repeat and sweep.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+fn icetank(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_icetank")).args(args).current_dir(root()).output().unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("icetank-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn case_files() -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for dir in ["cases/cssrc", "cases/wass", "cases/examples"] {
+        for e in std::fs::read_dir(root().join(dir)).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// A tiny variant of test #202 that reaches and breaks the ice within a fraction of a second.
+const TINY: &[&str] = &[
+    "--preset",
+    "smoke",
+    "--set",
+    "ice.length=0.4",
+    "--set",
+    "ice.width=0.4",
+    "--set",
+    "structure.start_x=0.91",
+    "--set",
+    "structure.ramp=0.02",
+    "--set",
+    "run.duration=0.35",
+    "--set",
+    "run.settle=0.05",
+    "--set",
+    "run.frame_interval=0.1",
+    "--set",
+    "run.snapshots=1",
+    "--set",
+    "run.window=[0.1,0.35]",
+];
+
+fn run_tiny(out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["run", "cases/cssrc/202.toml", "--quiet", "--out", out.to_str().unwrap()];
+    args.extend_from_slice(TINY);
+    args.extend_from_slice(extra);
+    icetank(&args)
+}
+
+#[test]
+fn every_case_parses_checks_and_steps() {
+    let cases = case_files();
+    assert!(cases.len() >= 19, "the paper's twelve tests, four thicknesses, the broken field and examples");
+    for case in &cases {
+        let name = case.file_name().unwrap().to_string_lossy().to_string();
+        // As written (paper resolution): parsed and validated only (building is for big machines).
+        let lc = icetank_io::case::load_case(case, None, &[]).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(!lc.case.name.is_empty());
+        // The smoke preset: built, checked and stepped.
+        let lc = icetank_io::case::load_case(case, Some("smoke"), &[]).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut built = icetank_io::build::build(&lc, false).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(built.info.n_particles > 100 && built.info.n_bonds > built.info.n_particles);
+        assert!(built.info.dt_s <= built.info.dt_critical_s);
+        built.world.run_steps(5).unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+    let out = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in ["n_particles", "n_bonds", "dt_s", "dt_critical_s", "steps", "radius_m", "layers", "thickness_m"] {
+        assert!(v.get(key).is_some(), "check --json lacks {key}");
+    }
+    assert_eq!(v["layers"], 2);
+    let out = icetank(&["check", "cases/wass/broken-c70.toml", "--preset", "smoke", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let c = v["ice_concentration"].as_f64().unwrap();
+    assert!((c - 0.7).abs() <= 0.01, "concentration {c}");
+    assert!(v["n_floes"].as_u64().unwrap() >= 3);
+}
+
+fn expect_input_error(args: &[&str], needles: &[&str]) {
+    let out = icetank(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "exit code 2 for {args:?}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "the error for {args:?} names `{n}`: {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn bad_input_gives_a_clear_error_and_exit_code_2() {
+    let d = tmp("bad");
+    let base = root().join("cases/cssrc/base-cylinder.toml");
+    let write = |name: &str, body: &str| -> String {
+        let p = d.join(name);
+        std::fs::write(&p, format!("extends = \"{}\"\nname = \"bad\"\n{body}", base.display())).unwrap();
+        p.to_string_lossy().to_string()
+    };
+    let unknown = write("unknown.toml", "[ice]\nthikness = 0.03\n");
+    expect_input_error(&["check", &unknown], &["unknown.toml", "ice", "thikness"]);
+    let negative = write("negative.toml", "[ice]\nthickness = -0.03\n");
+    expect_input_error(&["check", &negative], &["negative.toml", "ice.thickness", "-0.03", "[0.001, 5]"]);
+    let string = write("string.toml", "[structure]\nspeed = \"fast\"\n");
+    expect_input_error(&["check", &string], &["string.toml", "structure.speed"]);
+    let missing = write("missing.toml", "[structure]\nkind = \"mesh\"\n[structure.mesh]\nfile = \"nowhere.stl\"\n");
+    expect_input_error(&["check", &missing], &["nowhere.stl", "structure.mesh.file"]);
+    let stl = std::fs::read(root().join("cases/examples/cylinder-d150.stl")).unwrap();
+    std::fs::write(d.join("half.stl"), &stl[..stl.len() / 2]).unwrap();
+    let truncated = write("truncated.toml", "[structure]\nkind = \"mesh\"\n[structure.mesh]\nfile = \"half.stl\"\n");
+    expect_input_error(&["check", &truncated, "--preset", "smoke"], &["half.stl", "STL"]);
+    expect_input_error(
+        &["check", "cases/cssrc/202.toml", "--preset", "smoke", "--set", "run.dt=1e-3"],
+        &["run.dt", "critical", "--force"],
+    );
+    expect_input_error(&["check", "cases/cssrc/202.toml", "--preset", "nonesuch"], &["nonesuch", "smoke"]);
+    expect_input_error(&["check", "cases/cssrc/nonesuch.toml"], &["nonesuch.toml"]);
+    let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn a_run_writes_a_directory_a_user_can_open() {
+    let d = tmp("e2e");
+    let out = run_tiny(&d, &[]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), d.to_string_lossy());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "case",
+        "preset",
+        "seed",
+        "n_particles",
+        "n_bonds",
+        "dt_s",
+        "steps",
+        "simulated_s",
+        "wall_s",
+        "threads",
+        "particle_steps_per_s",
+        "window_s",
+    ] {
+        assert!(summary.get(key).is_some(), "summary lacks {key}");
+    }
+    for c in ["fx", "fy", "fz", "mx", "my", "mz"] {
+        for s in ["mean", "std", "max", "min", "mean_peak"] {
+            assert!(summary["load"][c][s].is_number(), "load.{c}.{s}");
+        }
+    }
+    for s in ["mean", "max", "mean_peak"] {
+        assert!(summary["ice_load_n"][s].is_number());
+    }
+    assert!(summary["ice_load_n"]["mean"].as_f64().unwrap() > 0.0, "the ice resists the tow");
+    let broken = summary["bonds"]["broken"].as_u64().unwrap();
+    assert!(broken > 0 && summary["bonds"]["initial"].as_u64().unwrap() > broken);
+    let n = summary["n_particles"].as_u64().unwrap() as usize;
+    // loads.csv header and rows.
+    let loads = std::fs::read_to_string(d.join("loads.csv")).unwrap();
+    assert!(loads.starts_with("time_s,fx_n,fy_n,fz_n,mx_nm,my_nm,mz_nm,"));
+    assert!(loads.lines().count() > 300);
+    let breaks = std::fs::read_to_string(d.join("bond_breaks.csv")).unwrap();
+    assert_eq!(breaks.lines().count() as u64, broken + 1);
+    // Frames through a VTK reader.
+    let pvd = std::fs::read_to_string(d.join("frames.pvd")).unwrap();
+    assert_eq!(pvd.matches("part=\"0\"").count(), 4, "{pvd}");
+    let vtk = vtkio::Vtk::import(d.join("frames/particles_0003.vtu")).unwrap();
+    match vtk.data {
+        vtkio::model::DataSet::UnstructuredGrid { pieces, .. } => {
+            let piece = pieces[0].load_piece_data(None).unwrap();
+            assert_eq!(piece.num_points(), n);
+            let names: Vec<String> = piece
+                .data
+                .point
+                .iter()
+                .map(|a| match a {
+                    vtkio::model::Attribute::DataArray(d) => d.name.clone(),
+                    vtkio::model::Attribute::Field { name, .. } => name.clone(),
+                })
+                .collect();
+            for want in ["radius", "velocity", "intact_bonds", "floe"] {
+                assert!(names.iter().any(|x| x == want), "{names:?}");
+            }
+        }
+        other => panic!("not an unstructured grid: {other:?}"),
+    }
+    let mesh = vtkio::Vtk::import(d.join("frames/structure_0000.vtu")).unwrap();
+    assert!(matches!(mesh.data, vtkio::model::DataSet::UnstructuredGrid { .. }));
+    // Pictures decode.
+    let img = image::open(d.join("loads.png")).unwrap();
+    assert!(img.width() >= 800);
+    let snaps: Vec<_> = std::fs::read_dir(d.join("snapshots")).unwrap().collect();
+    assert_eq!(snaps.len(), 1);
+    image::open(snaps[0].as_ref().unwrap().path()).unwrap();
+    // The case as run can be run again.
+    let again = icetank(&["check", d.join("case.toml").to_str().unwrap()]);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    assert_eq!(std::fs::read_to_string(d.join("status")).unwrap().trim(), "finished");
+    // stats recomputes the same figures, and works on a bare loads.csv.
+    let st = icetank(&["stats", d.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!(v["ice_load_n"]["mean"], summary["ice_load_n"]["mean"]);
+    let bare = tmp("bare");
+    std::fs::copy(d.join("loads.csv"), bare.join("loads.csv")).unwrap();
+    let st = icetank(&["stats", bare.to_str().unwrap(), "--window", "0.1:0.35", "--json"]);
+    assert!(st.status.success());
+    let v2: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!(v2["ice_load_n"]["mean"], summary["ice_load_n"]["mean"]);
+    let _ = std::fs::remove_dir_all(d);
+    let _ = std::fs::remove_dir_all(bare);
+}
+
+#[test]
+fn loads_are_bit_identical_for_one_and_two_threads() {
+    let (a, b) = (tmp("t1"), tmp("t2"));
+    assert!(run_tiny(&a, &["--threads", "1"]).status.success());
+    assert!(run_tiny(&b, &["--threads", "2"]).status.success());
+    for f in ["loads.csv", "bond_breaks.csv"] {
+        assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(a);
+    let _ = std::fs::remove_dir_all(b);
+}
+
+#[test]
+fn a_stopped_run_resumes_bit_identically() {
+    let straight = tmp("straight");
+    assert!(run_tiny(&straight, &[]).status.success());
+    let split = tmp("split");
+    let first = run_tiny(&split, &["--stop-after-steps", "5000"]);
+    assert_eq!(first.status.code(), Some(1), "interrupted runs exit 1");
+    assert!(String::from_utf8_lossy(&first.stderr).contains("--resume"));
+    assert!(!split.join("summary.json").exists(), "an interrupted run does not look finished");
+    let second = icetank(&["run", "--resume", split.to_str().unwrap(), "--quiet"]);
+    assert!(second.status.success(), "{}", String::from_utf8_lossy(&second.stderr));
+    for f in ["loads.csv", "bond_breaks.csv"] {
+        assert_eq!(std::fs::read(straight.join(f)).unwrap(), std::fs::read(split.join(f)).unwrap(), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(straight);
+    let _ = std::fs::remove_dir_all(split);
+}
+
+#[test]
+fn a_killed_run_resumes_bit_identically() {
+    let straight = tmp("kstraight");
+    assert!(run_tiny(&straight, &[]).status.success());
+    let killed = tmp("killed");
+    let mut args =
+        vec!["run", "cases/cssrc/202.toml", "--quiet", "--out", killed.to_str().unwrap(), "--checkpoint-every", "0.05"];
+    args.extend_from_slice(TINY);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_icetank")).args(&args).current_dir(root()).spawn().unwrap();
+    // Wait for a checkpoint beyond the first, then SIGKILL.
+    let t0 = std::time::Instant::now();
+    while !killed.join("checkpoint.prev.bin").exists() {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        assert!(t0.elapsed().as_secs() < 120, "no checkpoint appeared");
+        if let Ok(Some(_)) = child.try_wait() {
+            break;
+        }
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    if killed.join("summary.json").exists() {
+        eprintln!("the run finished before it could be killed; nothing to test on this machine");
+        return;
+    }
+    let resumed = icetank(&["run", "--resume", killed.to_str().unwrap(), "--quiet"]);
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    for f in ["loads.csv", "bond_breaks.csv"] {
+        assert_eq!(std::fs::read(straight.join(f)).unwrap(), std::fs::read(killed.join(f)).unwrap(), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(straight);
+    let _ = std::fs::remove_dir_all(killed);
+}
+
+#[test]
+fn a_blow_up_stops_the_run_with_a_clear_message_and_keeps_the_outputs() {
+    let d = tmp("blowup");
+    let out = run_tiny(&d, &["--set", "run.dt=6e-4", "--force"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("critical") && err.contains("step"), "{err}");
+    assert!(!d.join("summary.json").exists());
+    assert!(std::fs::read_to_string(d.join("status")).unwrap().starts_with("failed"));
+    let loads = std::fs::read_to_string(d.join("loads.csv")).unwrap();
+    assert!(
+        loads.lines().skip(1).all(|l| l.split(',').all(|v| v.parse::<f64>().is_ok_and(f64::is_finite))),
+        "no NaN rows"
+    );
+    let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn repeat_and_sweep_compare_runs() {
+    let d = tmp("families");
+    let mut args = vec![
+        "repeat",
+        "cases/cssrc/202.toml",
+        "--seeds",
+        "2",
+        "--quiet",
+        "--out",
+        d.join("rep").to_str().unwrap().to_string().leak(),
+    ];
+    args.extend_from_slice(TINY);
+    let out = icetank(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("rep/repeat.json")).unwrap()).unwrap();
+    assert_eq!(rep["runs"].as_array().unwrap().len(), 2);
+    let ci = rep["across_runs"]["ci95_n"].as_array().unwrap();
+    assert!(ci[0].as_f64().unwrap() <= ci[1].as_f64().unwrap());
+    image::open(d.join("rep/repeat.png")).unwrap();
+    let mut args =
+        vec!["sweep", "cases/cssrc/202.toml", "--quiet", "--out", d.join("sw").to_str().unwrap().to_string().leak()];
+    args.extend_from_slice(TINY);
+    args.extend_from_slice(&["--set", "structure.speed=0.05,0.1"]);
+    let out = icetank(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = std::fs::read_to_string(d.join("sw/sweep.csv")).unwrap();
+    assert_eq!(table.lines().count(), 3);
+    image::open(d.join("sw/sweep.png")).unwrap();
+    let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn lindqvist_from_flags_matches_the_worked_example() {
+    let out = icetank(&[
+        "lindqvist",
+        "--thickness",
+        "0.03",
+        "--flexural-strength",
+        "20e3",
+        "--modulus",
+        "4.5e6",
+        "--poisson",
+        "0.3",
+        "--breadth",
+        "0.40",
+        "--stem-angle",
+        "24",
+        "--waterline-angle",
+        "84",
+        "--friction",
+        "0.1",
+        "--speed",
+        "0.188",
+        "--json",
+    ]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!((v["r_ice_n"].as_f64().unwrap() - 12.72).abs() < 0.005);
+    assert!((v["psi_deg"].as_f64().unwrap() - 24.117).abs() < 0.0005);
+    let out = icetank(&["lindqvist", "cases/wass/level-h030.toml", "--json"]);
+    let w: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(w["r_ice_n"], v["r_ice_n"]);
+}
