@@ -1,1 +1,30 @@
-fn main() {}
+//! Kernel benchmarks on the standard bonded problem (icetank_core::bench) at 10k and 100k
+//! elements: bond pass, contact pass, neighbour rebuild, full step.
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use icetank_core::Phase;
+use icetank_core::bench::{cells_for, standard_problem};
+
+fn kernels(c: &mut Criterion) {
+    for n in [10_000usize, 100_000] {
+        let (nx, ny) = cells_for(n);
+        let mut world = standard_problem(nx, ny);
+        // Warm up until the cylinder is in the ice.
+        world.run_steps(2_000).expect("stable");
+        let elements = world.particles.len() as u64;
+        let mut group = c.benchmark_group(format!("standard_{n}"));
+        group.sample_size(20);
+        group.throughput(Throughput::Elements(elements));
+        for (name, phase) in [("bonds", Phase::Bonds), ("contacts", Phase::Contacts), ("neighbours", Phase::Neighbours)]
+        {
+            let mut w = world.clone();
+            group.bench_function(BenchmarkId::new(name, elements), |b| b.iter(|| w.run_phase(phase)));
+        }
+        let mut w = world.clone();
+        group.bench_function(BenchmarkId::new("step", elements), |b| b.iter(|| w.step().expect("stable")));
+        group.finish();
+    }
+}
+
+criterion_group!(benches, kernels);
+criterion_main!(benches);

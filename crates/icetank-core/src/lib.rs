@@ -31,6 +31,7 @@
 pub mod analysis;
 pub mod bench;
 pub mod bonds;
+pub mod calibration;
 pub mod contact;
 pub mod integrator;
 pub mod lattice;
@@ -43,4 +44,4 @@ pub mod water;
 pub mod world;
 
 pub use math::{Real, Vec3};
-pub use world::{ContactMaterial, EngineError, Plane, World, WorldParameters};
+pub use world::{ContactMaterial, EngineError, Phase, Plane, World, WorldParameters};

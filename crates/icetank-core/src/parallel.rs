@@ -86,3 +86,42 @@ where
         (0..n).map(g).fold(f64::NEG_INFINITY, f64::max)
     }
 }
+
+/// A permutation applied in place, cycle by cycle: new slot k takes the item of old slot
+/// `order[k]`. Reordering large stores this way needs one flag per slot instead of a second
+/// copy of every array.
+pub struct Permutation {
+    order: Vec<u32>,
+}
+
+impl Permutation {
+    pub fn new(order: Vec<u32>) -> Self {
+        Permutation { order }
+    }
+
+    pub fn apply<T>(&self, v: &mut [T]) {
+        let n = self.order.len();
+        debug_assert_eq!(v.len(), n);
+        let mut done = vec![false; n];
+        for start in 0..n {
+            if done[start] {
+                continue;
+            }
+            // Walk the cycle: slot k receives old order[k].
+            let mut k = start;
+            loop {
+                done[k] = true;
+                let from = self.order[k] as usize;
+                if from == start {
+                    break;
+                }
+                v.swap(k, from);
+                k = from;
+            }
+        }
+    }
+
+    pub fn into_order(self) -> Vec<u32> {
+        self.order
+    }
+}

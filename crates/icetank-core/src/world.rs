@@ -96,6 +96,21 @@ pub enum EngineError {
     Escaped { step: u64, time: Real, label: u32, x: Real, y: Real, z: Real, dt_critical: Real },
 }
 
+/// Phases of the step that can be run alone ([`World::run_phase`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Grid and contact-list rebuild (forced).
+    Neighbours,
+    /// Sphere–sphere contact pass.
+    Contacts,
+    /// Bond update and failure pass.
+    Bonds,
+    /// Per-element gather of gravity, walls, bonds and contacts.
+    Gather,
+    /// Sphere–mesh contacts and structure loads.
+    Mesh,
+}
+
 /// Wall-clock time spent in each phase of the step.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PhaseTimes {
@@ -209,6 +224,23 @@ impl World {
         if self.steps.is_multiple_of(self.params.guard_every.max(1)) { self.check() } else { Ok(()) }
     }
 
+    /// Runs one phase of the step on the current state (for kernel benchmarks).
+    pub fn run_phase(&mut self, phase: Phase) {
+        if !self.ready {
+            self.prepare();
+        }
+        match phase {
+            Phase::Neighbours => {
+                self.neighbours.reference.clear();
+                let _ = self.update_neighbours();
+            }
+            Phase::Contacts => self.sphere_contacts(),
+            Phase::Bonds => self.bond_pass(),
+            Phase::Gather => self.gather_forces(),
+            Phase::Mesh => self.mesh_contacts(),
+        }
+    }
+
     /// Advances `n` steps, stopping at the first error.
     pub fn run_steps(&mut self, n: u64) -> Result<(), EngineError> {
         for _ in 0..n {
@@ -263,7 +295,8 @@ impl World {
         let skin = self.neighbours.skin;
         let moved = self.neighbours.max_displacement(&self.particles.positions);
         let r_max = self.particles.radii.iter().cloned().fold(0.0, f64::max);
-        if self.ready && !(moved < 10.0 * r_max) {
+        // (A NaN displacement fails `moved.is_finite()`.)
+        if self.ready && (!moved.is_finite() || moved >= 10.0 * r_max) {
             // Nothing moves a diameter in a few steps unless the state has blown up.
             self.check()?;
         }
@@ -349,15 +382,6 @@ impl World {
         }
     }
 
-    fn contact_law(&self, kn: Real, friction: Real) -> ContactLaw {
-        ContactLaw {
-            normal_stiffness: kn,
-            tangential_stiffness: kn / (2.0 * (1.0 + self.material.poisson)),
-            damping_ratio: damping_ratio_for_restitution(self.material.restitution),
-            friction,
-        }
-    }
-
     /// Unbonded sphere–sphere contacts, one pair per slot of the contact list.
     fn sphere_contacts(&mut self) {
         let p = &self.particles;
@@ -407,14 +431,16 @@ impl World {
         let time = self.time;
         let bonds = &mut self.bonds;
         let (a, b, rest) = (&bonds.a, &bonds.b, &bonds.rest_lengths);
-        let chunk_pass = |(ci, (states, outputs)): (usize, (&mut [crate::bonds::BondState], &mut [BondOutput]))| {
+        type Chunk<'a> = (usize, ((&'a mut [crate::bonds::BondState], &'a mut [BondOutput]), &'a mut [bool]));
+        let chunk_pass = |(ci, ((states, outputs), intact)): Chunk| {
             let mut broke: Vec<(usize, BondBreak)> = Vec::new();
-            for (o, (s, out)) in states.iter_mut().zip(outputs.iter_mut()).enumerate() {
-                if !s.intact {
+            for (o, ((s, out), ok)) in states.iter_mut().zip(outputs.iter_mut()).zip(intact.iter_mut()).enumerate() {
+                if !*ok {
                     continue;
                 }
                 let k = ci * CHUNK + o;
                 let (i, j) = (a[k] as usize, b[k] as usize);
+                let (mass, inertia) = Self::pair_inertia(p, i, j);
                 let u = update_bond(
                     &bp,
                     *s,
@@ -427,8 +453,8 @@ impl World {
                         wb: p.angular_velocities[j],
                         ra: p.radii[i],
                         rb: p.radii[j],
-                        mass: Self::pair_inertia(p, i, j).0,
-                        inertia: Self::pair_inertia(p, i, j).1,
+                        mass,
+                        inertia,
                         rest_length: rest[k],
                         dt,
                     },
@@ -436,6 +462,7 @@ impl World {
                 *s = u.state;
                 *out = u.output;
                 if let Some((mode, sigma, tau)) = u.failure {
+                    *ok = false;
                     broke.push((
                         k,
                         BondBreak {
@@ -458,13 +485,20 @@ impl World {
                 .states
                 .par_chunks_mut(CHUNK)
                 .zip(bonds.outputs.par_chunks_mut(CHUNK))
+                .zip(bonds.intact.par_chunks_mut(CHUNK))
                 .enumerate()
                 .map(chunk_pass)
                 .collect()
         };
         #[cfg(not(feature = "parallel"))]
-        let broke: Vec<Vec<(usize, BondBreak)>> =
-            bonds.states.chunks_mut(CHUNK).zip(bonds.outputs.chunks_mut(CHUNK)).enumerate().map(chunk_pass).collect();
+        let broke: Vec<Vec<(usize, BondBreak)>> = bonds
+            .states
+            .chunks_mut(CHUNK)
+            .zip(bonds.outputs.chunks_mut(CHUNK))
+            .zip(bonds.intact.chunks_mut(CHUNK))
+            .enumerate()
+            .map(chunk_pass)
+            .collect();
         let mut any = false;
         for (k, event) in broke.into_iter().flatten() {
             any = true;
@@ -598,9 +632,19 @@ impl World {
     /// spheres and summed into the structure load in a fixed order.
     fn mesh_contacts(&mut self) {
         let dt = self.params.dt;
+        let zeta = damping_ratio_for_restitution(self.material.restitution);
+        let (modulus, poisson) = (self.material.modulus, self.material.poisson);
         for si in 0..self.structures.len() {
             let friction = self.structures[si].friction;
-            let law_for = |r: Real| self.contact_law(sphere_wall_stiffness(self.material.modulus, r), friction);
+            let law_for = |r: Real| {
+                let kn = sphere_wall_stiffness(modulus, r);
+                ContactLaw {
+                    normal_stiffness: kn,
+                    tangential_stiffness: kn / (2.0 * (1.0 + poisson)),
+                    damping_ratio: zeta,
+                    friction,
+                }
+            };
             let s = &self.structures[si];
             let p = &self.particles;
             let cand = &s.candidates;
@@ -711,13 +755,13 @@ impl World {
         let bp = &self.bond_parameters;
         p.kinetic_energy()
             + crate::parallel::sum_indexed(b.len(), 0.0, |k| {
-                crate::bonds::bond_energy(
-                    bp,
-                    &b.states[k],
-                    p.radii[b.a[k] as usize],
-                    p.radii[b.b[k] as usize],
-                    b.rest_lengths[k],
-                )
+                let (i, j) = (b.a[k] as usize, b.b[k] as usize);
+                if b.intact[k] {
+                    let length = p.positions[i].distance(p.positions[j]);
+                    crate::bonds::bond_energy(bp, &b.states[k], p.radii[i], p.radii[j], b.rest_lengths[k], length)
+                } else {
+                    0.0
+                }
             })
     }
 

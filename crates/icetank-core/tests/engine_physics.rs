@@ -101,7 +101,7 @@ fn bond_breaks_in_tension_at_its_normal_strength() {
     let sigma = E * (d - 0.02) / 0.02;
     assert!((sigma / 62e3 - 1.0).abs() < 0.01, "σ at break {sigma}");
     assert!((e.normal_stress / 62e3 - 1.0).abs() < 0.01);
-    assert!(!w.bonds.states[0].intact && w.broken == 1);
+    assert!(!w.bonds.intact[0] && w.broken == 1);
 }
 
 #[test]

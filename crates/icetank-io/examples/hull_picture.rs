@@ -10,9 +10,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mesh = WassBow::paper().mesh();
     let root = BitMapBackend::new(&out, (1500, 560)).into_drawing_area();
     root.fill(&WHITE)?;
-    let root = root.titled("new Wass bow (Table 6): L 0.96 m, B 0.40/0.46 m, D 0.30 m, T 0.18 m, φ 24°, α 84°, β 52°", ("sans-serif", 20))?;
+    let root = root.titled(
+        "new Wass bow (Table 6): L 0.96 m, B 0.40/0.46 m, D 0.30 m, T 0.18 m, φ 24°, α 84°, β 52°",
+        ("sans-serif", 20),
+    )?;
     let panels = root.split_evenly((1, 3));
-    let views: [(&str, fn(glam::DVec3) -> (f64, f64), (f64, f64), (f64, f64), &str, &str); 3] = [
+    type View = (&'static str, fn(glam::DVec3) -> (f64, f64), (f64, f64), (f64, f64), &'static str, &'static str);
+    let views: [View; 3] = [
         ("plan (from above)", |v| (v.x, v.y), (-1.0, 0.35), (-0.35, 0.35), "x (m)", "y (m)"),
         ("profile (from the side)", |v| (v.x, v.z), (-1.0, 0.35), (-0.25, 0.2), "x (m)", "z (m)"),
         ("front view (from ahead)", |v| (v.y, v.z), (-0.35, 0.35), (-0.25, 0.2), "y (m)", "z (m)"),

@@ -62,7 +62,9 @@ pub struct BondBreak {
     pub shear_stress: Real,
 }
 
-/// Mutable state of one bond: the incremental springs and the flag.
+/// Mutable state of one intact bond: the incremental springs (the normal force is total:
+/// it follows from the positions). Whether the bond holds is kept beside it in
+/// [`Bonds::intact`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct BondState {
     /// Shear force on element A, N.
@@ -71,9 +73,6 @@ pub struct BondState {
     pub bend_moment: Vec3,
     /// Twisting moment on A about the bond axis (A → B), N·m.
     pub twist_moment: Real,
-    /// Elastic normal force, tension positive, N.
-    pub normal_force: Real,
-    pub intact: bool,
 }
 
 /// What a bond applies this step: the force and moment on A (B gets −F and −M + d × F).
@@ -119,8 +118,9 @@ pub fn update_bond(p: &BondParameters, s: BondState, b: BondInput) -> BondUpdate
     let dist = d.length();
     let n = d / dist;
     let rbar = p.radius_multiplier * b.ra.min(b.rb);
-    let area = PI * rbar * rbar;
-    let inertia = 0.25 * PI * rbar.powi(4);
+    let r2 = rbar * rbar;
+    let area = PI * r2;
+    let inertia = 0.25 * PI * r2 * r2;
     let polar = 2.0 * inertia;
     let kn = p.modulus / b.rest_length;
     let ks = kn / (2.0 * (1.0 + p.poisson));
@@ -149,43 +149,46 @@ pub fn update_bond(p: &BondParameters, s: BondState, b: BondInput) -> BondUpdate
         } else {
             BreakMode::Shear
         };
-        return BondUpdate {
-            state: BondState { intact: false, ..s },
-            output: BondOutput::default(),
-            failure: Some((mode, sigma, tau)),
-            centre,
-        };
+        return BondUpdate { state: s, output: BondOutput::default(), failure: Some((mode, sigma, tau)), centre };
     }
 
-    let z2 = 2.0 * p.damping_ratio;
-    let damp_n = z2 * (b.mass * kn * area).sqrt() * vn;
-    let damp_s = vs * (z2 * (b.mass * ks * area).sqrt());
-    let damp_t = z2 * (b.inertia * ks * polar).sqrt() * wt;
-    let damp_b = wbend * (z2 * (b.inertia * kn * inertia).sqrt());
+    // Dashpots c = 2ζ√(m k) for each spring; k_s/k_n = 1/(2(1+ν)) and k_s J/(k_n I) = 1/(1+ν)
+    // share one square root per kind.
+    let (mut damp_n, mut damp_s, mut damp_t, mut damp_b) = (0.0, Vec3::ZERO, 0.0, Vec3::ZERO);
+    if p.damping_ratio > 0.0 {
+        let z2 = 2.0 * p.damping_ratio;
+        let cn = z2 * (b.mass * kn * area).sqrt();
+        let cb = z2 * (b.inertia * kn * inertia).sqrt();
+        let shear_ratio = (0.5 / (1.0 + p.poisson)).sqrt();
+        let twist_ratio = (1.0 / (1.0 + p.poisson)).sqrt();
+        damp_n = cn * vn;
+        damp_s = vs * (cn * shear_ratio);
+        damp_t = cb * twist_ratio * wt;
+        damp_b = wbend * cb;
+    }
 
     let shear_total = shear_force + damp_s;
     let force_on_a = n * (normal_force + damp_n) + shear_total;
     let torque_on_a = (centre - b.pa).cross(shear_total) + n * (twist_moment + damp_t) + bend_moment + damp_b;
     BondUpdate {
-        state: BondState { shear_force, bend_moment, twist_moment, normal_force, intact: true },
+        state: BondState { shear_force, bend_moment, twist_moment },
         output: BondOutput { force_on_a, torque_on_a },
         failure: None,
         centre,
     }
 }
 
-/// Elastic energy stored in a bond, J (for conservation checks).
-pub fn bond_energy(p: &BondParameters, s: &BondState, ra: Real, rb: Real, rest_length: Real) -> Real {
-    if !s.intact {
-        return 0.0;
-    }
+/// Elastic energy stored in an intact bond of current length `length`, J (for conservation
+/// checks).
+pub fn bond_energy(p: &BondParameters, s: &BondState, ra: Real, rb: Real, rest_length: Real, length: Real) -> Real {
     let rbar = p.radius_multiplier * ra.min(rb);
     let area = PI * rbar * rbar;
     let inertia = 0.25 * PI * rbar.powi(4);
     let polar = 2.0 * inertia;
     let kn = p.modulus / rest_length;
     let ks = kn / (2.0 * (1.0 + p.poisson));
-    0.5 * s.normal_force * s.normal_force / (kn * area)
+    let normal_force = kn * area * (length - rest_length);
+    0.5 * normal_force * normal_force / (kn * area)
         + 0.5 * s.shear_force.length_squared() / (ks * area)
         + 0.5 * s.twist_moment * s.twist_moment / (ks * polar)
         + 0.5 * s.bend_moment.length_squared() / (kn * inertia)
@@ -198,6 +201,8 @@ pub struct Bonds {
     pub b: Vec<u32>,
     pub rest_lengths: Vec<Real>,
     pub states: Vec<BondState>,
+    /// False once the bond has failed (bonds are flagged, never deleted).
+    pub intact: Vec<bool>,
     pub outputs: Vec<BondOutput>,
     /// Bonds still intact.
     pub intact_count: usize,
@@ -216,7 +221,8 @@ impl Bonds {
         self.a.push(a);
         self.b.push(b);
         self.rest_lengths.push(rest_length);
-        self.states.push(BondState { intact: true, ..Default::default() });
+        self.states.push(BondState::default());
+        self.intact.push(true);
         self.outputs.push(BondOutput::default());
         self.intact_count += 1;
     }
@@ -231,23 +237,21 @@ impl Bonds {
         }
         let mut order: Vec<u32> = (0..self.len() as u32).collect();
         order.sort_by_key(|&k| (self.a[k as usize], self.b[k as usize]));
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
-            let old = std::mem::take(v);
-            *v = order.iter().map(|&o| old[o as usize]).collect();
-        }
-        apply(&mut self.a, &order);
-        apply(&mut self.b, &order);
-        apply(&mut self.rest_lengths, &order);
-        apply(&mut self.states, &order);
-        apply(&mut self.outputs, &order);
-        order
+        let order = crate::parallel::Permutation::new(order);
+        order.apply(&mut self.a);
+        order.apply(&mut self.b);
+        order.apply(&mut self.rest_lengths);
+        order.apply(&mut self.states);
+        order.apply(&mut self.intact);
+        order.apply(&mut self.outputs);
+        order.into_order()
     }
 
     /// Intact bonds per particle slot.
     pub fn intact_per_particle(&self, n_particles: usize) -> Vec<u8> {
         let mut count = vec![0u8; n_particles];
         for k in 0..self.len() {
-            if self.states[k].intact {
+            if self.intact[k] {
                 count[self.a[k] as usize] += 1;
                 count[self.b[k] as usize] += 1;
             }

@@ -223,31 +223,37 @@ impl Neighbours {
             bond_incidence.of(i).iter().any(|&e| {
                 let k = (e >> 1) as usize;
                 let other = if e & 1 == 0 { bonds.b[k] } else { bonds.a[k] };
-                other == j && bonds.states[k].intact
+                other == j && bonds.intact[k]
             })
         };
-        let find = |i: usize| -> Vec<u32> {
+        // Pairs of each chunk of particles, found in parallel and joined in chunk order.
+        const CHUNK: usize = 512;
+        let find = |chunk: usize| -> Vec<(u32, u32)> {
             let mut out = Vec::new();
-            grid.for_each_near(pos[i], |j| {
-                if j as usize > i {
-                    let reach = radii[i] + radii[j as usize] + skin;
-                    if pos[i].distance_squared(pos[j as usize]) < reach * reach && !bonded(i, j) {
-                        out.push(j);
+            for i in chunk * CHUNK..((chunk + 1) * CHUNK).min(n) {
+                let first = out.len();
+                grid.for_each_near(pos[i], |j| {
+                    if j as usize > i {
+                        let reach = radii[i] + radii[j as usize] + skin;
+                        if pos[i].distance_squared(pos[j as usize]) < reach * reach && !bonded(i, j) {
+                            out.push((i as u32, j));
+                        }
                     }
-                }
-            });
-            out.sort_unstable();
+                });
+                out[first..].sort_unstable();
+            }
             out
         };
+        let chunks = n.div_ceil(CHUNK);
         #[cfg(feature = "parallel")]
-        let per_particle: Vec<Vec<u32>> = {
+        let found: Vec<Vec<(u32, u32)>> = {
             use rayon::prelude::*;
-            (0..n).into_par_iter().with_min_len(256).map(find).collect()
+            (0..chunks).into_par_iter().map(find).collect()
         };
         #[cfg(not(feature = "parallel"))]
-        let per_particle: Vec<Vec<u32>> = (0..n).map(find).collect();
+        let found: Vec<Vec<(u32, u32)>> = (0..chunks).map(find).collect();
 
-        let total: usize = per_particle.iter().map(Vec::len).sum();
+        let total: usize = found.iter().map(Vec::len).sum();
         let c = &mut self.contacts;
         c.a.clear();
         c.b.clear();
@@ -255,18 +261,16 @@ impl Neighbours {
         c.a.reserve(total);
         c.b.reserve(total);
         c.springs.reserve(total);
-        for (i, js) in per_particle.iter().enumerate() {
-            for &j in js {
-                c.a.push(i as u32);
-                c.b.push(j);
-                let key = PairKey::new(labels[i], labels[j as usize]);
-                let spring = match history.binary_search_by_key(&key, |h| h.0) {
-                    Ok(at) if history[at].1 == labels[i] => history[at].2,
-                    Ok(at) => -history[at].2,
-                    Err(_) => Vec3::ZERO,
-                };
-                c.springs.push(spring);
-            }
+        for &(i, j) in found.iter().flatten() {
+            c.a.push(i);
+            c.b.push(j);
+            let key = PairKey::new(labels[i as usize], labels[j as usize]);
+            let spring = match history.binary_search_by_key(&key, |h| h.0) {
+                Ok(at) if history[at].1 == labels[i as usize] => history[at].2,
+                Ok(at) => -history[at].2,
+                Err(_) => Vec3::ZERO,
+            };
+            c.springs.push(spring);
         }
         c.outputs.clear();
         c.outputs.resize(total, BondOutput::default());

@@ -86,23 +86,20 @@ impl Particles {
 
     /// Applies a permutation: new slot `k` takes the particle from old slot `order[k]`.
     pub fn permute(&mut self, order: &[u32]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
-            let old = std::mem::take(v);
-            *v = order.iter().map(|&o| old[o as usize]).collect();
-        }
-        apply(&mut self.positions, order);
-        apply(&mut self.velocities, order);
-        apply(&mut self.angular_velocities, order);
-        apply(&mut self.forces, order);
-        apply(&mut self.torques, order);
-        apply(&mut self.external_forces, order);
-        apply(&mut self.radii, order);
-        apply(&mut self.masses, order);
-        apply(&mut self.inertias, order);
-        apply(&mut self.volumes, order);
-        apply(&mut self.kinds, order);
-        apply(&mut self.labels, order);
-        apply(&mut self.floes, order);
+        let p = crate::parallel::Permutation::new(order.to_vec());
+        p.apply(&mut self.positions);
+        p.apply(&mut self.velocities);
+        p.apply(&mut self.angular_velocities);
+        p.apply(&mut self.forces);
+        p.apply(&mut self.torques);
+        p.apply(&mut self.external_forces);
+        p.apply(&mut self.radii);
+        p.apply(&mut self.masses);
+        p.apply(&mut self.inertias);
+        p.apply(&mut self.volumes);
+        p.apply(&mut self.kinds);
+        p.apply(&mut self.labels);
+        p.apply(&mut self.floes);
     }
 
     /// Slot of each label (inverse of `labels`).
