@@ -370,3 +370,12 @@ fn lindqvist_from_flags_matches_the_worked_example() {
     let w: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(w["r_ice_n"], v["r_ice_n"]);
 }
+
+#[test]
+fn an_unwritable_output_directory_is_a_clear_error() {
+    let out = run_tiny(Path::new("/dev/null/run"), &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("/dev/null/run"), "{err}");
+    assert!(!err.contains("panicked"));
+}

@@ -665,7 +665,14 @@ impl World {
                 *spring = sp;
             });
             let mut load = StructureLoad::default();
-            let active = &self.structures[si].candidates.active;
+            let s = &mut self.structures[si];
+            let active = &s.candidates.active;
+            if let Some(panels) = s.panel_forces.as_mut() {
+                panels.iter_mut().for_each(|p| *p = 0.0);
+                for o in outputs.iter().filter(|o| o.in_contact) {
+                    panels[o.panel as usize] += o.normal_force;
+                }
+            }
             for (k, o) in outputs.iter().enumerate() {
                 if o.in_contact {
                     let i = active[k] as usize;
@@ -676,7 +683,6 @@ impl World {
                     load.contacts += 1;
                 }
             }
-            let s = &mut self.structures[si];
             s.candidates.springs = springs;
             s.outputs = outputs;
             s.load = load;

@@ -123,3 +123,38 @@ fn struck_sheet_is_bit_identical_for_one_and_two_threads() {
         two.structures[0].load.force.to_array().map(f64::to_bits)
     );
 }
+
+#[test]
+fn guards_stop_on_non_finite_state_escape_and_overlap() {
+    use icetank_core::EngineError;
+    // Non-finite velocity.
+    let mut w = world(1e-5, Vec3::ZERO, 1e9, 0.2, 0.3);
+    w.params.guard_every = 1;
+    let i = sphere(&mut w, Vec3::ZERO, 0.01, ParticleKind::Free);
+    w.particles.velocities[i] = Vec3::new(f64::NAN, 0.0, 0.0);
+    match w.step() {
+        Err(EngineError::NonFinite { label: 0, what, .. }) => {
+            assert!(what.contains("position") || what.contains("velocity"))
+        }
+        other => panic!("expected a non-finite error, got {other:?}"),
+    }
+    // Leaving the tank.
+    let mut w = world(1e-5, Vec3::ZERO, 1e9, 0.2, 0.3);
+    w.params.guard_every = 1;
+    w.params.bounds = Some((Vec3::splat(-1.0), Vec3::splat(1.0)));
+    let i = sphere(&mut w, Vec3::new(0.99, 0.0, 0.0), 0.01, ParticleKind::Free);
+    w.particles.velocities[i] = Vec3::new(100.0, 0.0, 0.0);
+    let err = w.run_steps(100).unwrap_err();
+    assert!(matches!(err, EngineError::Escaped { label: 0, .. }), "{err:?}");
+    assert!(err.to_string().contains("left the tank"));
+    // Runaway overlap: two spheres driven into each other far faster than the step allows.
+    let mut w = world(1e-4, Vec3::ZERO, 1e9, 0.2, 0.3);
+    w.params.guard_every = 1;
+    let a = sphere(&mut w, Vec3::new(-0.0101, 0.0, 0.0), 0.01, ParticleKind::Prescribed);
+    let b = sphere(&mut w, Vec3::new(0.0101, 0.0, 0.0), 0.01, ParticleKind::Prescribed);
+    w.particles.velocities[a] = Vec3::new(20.0, 0.0, 0.0);
+    w.particles.velocities[b] = Vec3::new(-20.0, 0.0, 0.0);
+    let err = w.run_steps(10).unwrap_err();
+    assert!(matches!(err, EngineError::Overlap { .. }), "{err:?}");
+    assert!(err.to_string().contains("critical estimate"));
+}

@@ -227,3 +227,21 @@ fn tempfile_dir() -> std::path::PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+#[test]
+fn panel_forces_book_the_whole_normal_load() {
+    let r = 0.01;
+    let mut w = world(2e-5, Vec3::new(0.0, 0.0, -9.81), 1e9, 0.2, 0.3);
+    w.params.background_damping = 30.0;
+    let mut s = Structure::new("floor", grid_mesh(8, 0.05, 0.0), Vec3::ZERO, Motion::Fixed, 0.15);
+    s.panel_forces = Some(vec![0.0; s.mesh.triangles.len()]);
+    w.structures.push(s);
+    sphere(&mut w, Vec3::new(0.0166, 0.0333, r), r, ParticleKind::Free);
+    sphere(&mut w, Vec3::new(-0.1, -0.1, r), r, ParticleKind::Free);
+    w.run_steps(30_000).unwrap();
+    let s = &w.structures[0];
+    let panels = s.panel_forces.as_ref().unwrap();
+    let total: f64 = panels.iter().sum();
+    assert!((total / -s.load.force.z - 1.0).abs() < 1e-9, "panels {total} vs load {}", s.load.force.z);
+    assert_eq!(panels.iter().filter(|f| **f > 0.0).count(), 2, "one loaded panel per sphere");
+}

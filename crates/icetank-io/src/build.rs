@@ -90,7 +90,9 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
         skin: 0.2 * radius,
         bounds: Some((
             Vec3::new(-0.2, -tank.width / 2.0 - 0.2, -tank.depth - 0.2),
-            Vec3::new(tank.length + 0.2, tank.width / 2.0 + 0.2, tank.depth.max(1.0) + 1.0),
+            // Elements may fly above the water (rubble thrown up by the structure) but not
+            // through the walls or the floor; 10 m up is a blow-up.
+            Vec3::new(tank.length + 0.2, tank.width / 2.0 + 0.2, 10.0),
         )),
         ..Default::default()
     };
@@ -196,10 +198,14 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
         structure.panel_forces = Some(vec![0.0; structure.mesh.triangles.len()]);
     }
     world.structures.push(structure);
-    if start.x + hi.x > ice.edge_x - radius {
+    // The front of the structure within the ice's depth (a raked stem may overhang above it).
+    let band = (bottom - radius, bottom + thickness + radius);
+    let front = front_in_band(&world.structures[0].mesh, band).unwrap_or(hi.x);
+    if start.x + front > ice.edge_x - radius {
         warnings.push(format!(
-            "the structure's front (x = {:.3} m) starts inside the ice (edge at x = {:.3} m): move structure.start_x back",
-            start.x + hi.x,
+            "the structure's front at the ice's depth (x = {:.3} m) starts inside the ice (edge at x = {:.3} m): \
+             move structure.start_x back",
+            start.x + front,
             ice.edge_x
         ));
     }
@@ -340,4 +346,28 @@ fn structure_mesh(lc: &LoadedCase, warnings: &mut Vec<String>) -> Result<TriMesh
             loaded.mesh
         }
     })
+}
+
+/// Largest x of the mesh between heights band.0 and band.1 (body frame), from the triangle
+/// edges: vertices inside the band and the points where edges cross its planes.
+fn front_in_band(mesh: &TriMesh, band: (f64, f64)) -> Option<f64> {
+    let mut best: Option<f64> = None;
+    let mut take = |x: f64| best = Some(best.map_or(x, |b: f64| b.max(x)));
+    for t in &mesh.triangles {
+        let (a, b, c) = mesh.corners(t);
+        for (p, q) in [(a, b), (b, c), (c, a)] {
+            for v in [p, q] {
+                if v.z >= band.0 && v.z <= band.1 {
+                    take(v.x);
+                }
+            }
+            for z in [band.0, band.1] {
+                if (p.z - z) * (q.z - z) < 0.0 {
+                    let s = (z - p.z) / (q.z - p.z);
+                    take(p.x + (q.x - p.x) * s);
+                }
+            }
+        }
+    }
+    best
 }

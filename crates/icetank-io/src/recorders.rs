@@ -243,7 +243,15 @@ pub fn write_structure_vtu(path: &Path, world: &World) -> Result<(), IoError> {
     use vtkio::model::*;
     let mut points = Vec::new();
     let mut conn = Vec::new();
+    let mut pressure: Vec<f64> = Vec::new();
+    let with_panels = world.structures.iter().all(|s| s.panel_forces.is_some());
     for s in &world.structures {
+        if let Some(p) = &s.panel_forces {
+            for (t, f) in s.mesh.triangles.iter().zip(p) {
+                let (a, b, c) = s.mesh.corners(t);
+                pressure.push(f / (0.5 * (b - a).cross(c - a).length()).max(1e-30));
+            }
+        }
         let base = (points.len() / 3) as u64;
         points.extend(s.mesh.vertices.iter().flat_map(|v| (*v + s.position).to_array()));
         conn.extend(s.mesh.triangles.iter().flat_map(|t| t.map(|i| base + i as u64)));
@@ -255,7 +263,14 @@ pub fn write_structure_vtu(path: &Path, world: &World) -> Result<(), IoError> {
             cell_verts: VertexNumbers::XML { connectivity: conn, offsets: (1..=nt as u64).map(|k| 3 * k).collect() },
             types: vec![CellType::Triangle; nt],
         },
-        data: Attributes::new(),
+        data: if with_panels && !pressure.is_empty() {
+            Attributes {
+                point: vec![],
+                cell: vec![Attribute::scalars("pressure_pa", 1).with_data(IOBuffer::F64(pressure))],
+            }
+        } else {
+            Attributes::new()
+        },
     };
     export(path, piece)
 }

@@ -95,6 +95,9 @@ pub struct MeshForce {
     /// Moment of the sphere's reaction about the structure's reference point, N·m.
     pub moment_on_structure: Vec3,
     pub in_contact: bool,
+    /// Panel (triangle) the contact is booked to and the normal force on it, N.
+    pub panel: u32,
+    pub normal_force: Real,
 }
 
 /// A rigid structure.
@@ -112,7 +115,9 @@ pub struct Structure {
     pub candidates: Candidates,
     pub outputs: Vec<MeshForce>,
     pub load: StructureLoad,
-    /// Normal force per triangle of the last step (pressure panels), N, when enabled.
+    /// Normal force the ice puts on each triangle in the last step (pressure panels: divide by
+    /// the triangle area), N, when enabled. Each sphere's contact is booked to the triangle of
+    /// its deepest feature.
     pub panel_forces: Option<Vec<Real>>,
 }
 
@@ -143,6 +148,8 @@ pub struct MeshContact {
     pub point: Vec3,
     /// Feature contacts that took part (after de-duplication).
     pub features: u32,
+    /// Triangle of the deepest accepted feature (the panel the load is booked to).
+    pub triangle: u32,
 }
 
 /// Contact of a sphere (body-frame centre `p`, radius `r`) with candidate triangles of a mesh
@@ -153,7 +160,9 @@ pub struct MeshContact {
 ///   normal, so a sphere that crossed the plane is pushed back out);
 /// - an edge contact counts once, and only when every triangle sharing the edge reports that
 ///   edge (otherwise one of them holds a closer point);
-/// - a vertex contact likewise, when every triangle around the vertex reports it.
+/// - a vertex contact likewise, when every triangle around the vertex reports it;
+/// - on a closed mesh, edges and vertices count only for a centre in front of the reporting
+///   face (from inside the body their unsigned normal would point inwards).
 ///
 /// Should rounding leave no feature accepted, the deepest one is used. Several accepted
 /// contacts (a sphere in a concave corner) combine into one resultant, so one tangential
@@ -184,9 +193,14 @@ pub fn contact_sphere_mesh(mesh: &TriMesh, triangles: &[u32], p: Vec3, r: Real) 
                 }
             }
             _ => {
+                // On a closed mesh an edge or vertex only touches a sphere whose centre is in
+                // front of the reporting face: from behind it (inside the body) the unsigned
+                // normal would point inwards and drive the sphere deeper; the signed face
+                // contacts push such a sphere out.
                 let v = p - q;
                 let dist = v.length();
-                (dist < r && dist > 0.0).then(|| (r - dist, v / dist))
+                let in_front = !mesh.closed || (p - a).dot(mesh.normals[t as usize]) > 0.0;
+                (in_front && dist < r && dist > 0.0).then(|| (r - dist, v / dist))
             }
         };
         if let Some((overlap, normal)) = contact
@@ -216,6 +230,7 @@ pub fn contact_sphere_mesh(mesh: &TriMesh, triangles: &[u32], p: Vec3, r: Real) 
     let mut point = Vec3::ZERO;
     let mut weight = 0.0;
     let mut count = 0u32;
+    let (mut deepest_overlap, mut panel) = (0.0, 0u32);
     let mut k = 0;
     while k < n {
         let mut j = k + 1;
@@ -230,6 +245,10 @@ pub fn contact_sphere_mesh(mesh: &TriMesh, triangles: &[u32], p: Vec3, r: Real) 
             TriangleFeature::Vertex(_) => reports == mesh.vertex_valence[c.id as usize] as u32,
         };
         if minimum {
+            if c.overlap > deepest_overlap {
+                deepest_overlap = c.overlap;
+                panel = c.triangle;
+            }
             sum += c.normal * c.overlap;
             point += c.point * c.overlap;
             weight += c.overlap;
@@ -244,13 +263,14 @@ pub fn contact_sphere_mesh(mesh: &TriMesh, triangles: &[u32], p: Vec3, r: Real) 
             normal: deepest.normal,
             point: deepest.point,
             features: 1,
+            triangle: deepest.triangle,
         });
     }
     let overlap = sum.length();
     if overlap <= 0.0 || weight <= 0.0 {
         return None;
     }
-    Some(MeshContact { overlap, normal: sum / overlap, point: point / weight, features: count })
+    Some(MeshContact { overlap, normal: sum / overlap, point: point / weight, features: count, triangle: panel })
 }
 
 impl Structure {
@@ -396,6 +416,8 @@ pub fn mesh_force(
         torque: arm.cross(out.force),
         moment_on_structure: c.point.cross(-out.force),
         in_contact: true,
+        panel: c.triangle,
+        normal_force: out.normal_force,
     };
     (record, out.spring)
 }
