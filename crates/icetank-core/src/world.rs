@@ -533,30 +533,10 @@ impl World {
             let mut f = p.masses[i] * g + p.external_forces[i] - p.velocities[i] * (damping * p.masses[i]);
             let mut t = Vec3::ZERO;
             let pos = &p.positions;
-            for &e in bond_inc.of(i) {
-                let k = (e >> 1) as usize;
-                let o = &bonds.outputs[k];
-                if e & 1 == 0 {
-                    f += o.force_on_a;
-                    t += o.torque_on_a;
-                } else {
-                    let d = pos[bonds.b[k] as usize] - pos[bonds.a[k] as usize];
-                    f -= o.force_on_a;
-                    t += d.cross(o.force_on_a) - o.torque_on_a;
-                }
-            }
-            for &e in contacts.incidence.of(i) {
-                let k = (e >> 1) as usize;
-                let o = &contacts.outputs[k];
-                if e & 1 == 0 {
-                    f += o.force_on_a;
-                    t += o.torque_on_a;
-                } else {
-                    let d = pos[contacts.b[k] as usize] - pos[contacts.a[k] as usize];
-                    f -= o.force_on_a;
-                    t += d.cross(o.force_on_a) - o.torque_on_a;
-                }
-            }
+            let (bf, bt) = gather_pairs(bond_inc.of(i), &bonds.a, &bonds.b, &bonds.outputs, pos);
+            let (cf, ct) = gather_pairs(contacts.incidence.of(i), &contacts.a, &contacts.b, &contacts.outputs, pos);
+            f += bf + cf;
+            t += bt + ct;
             for (pl, spring) in planes.iter().zip(springs.iter_mut()) {
                 let r = p.radii[i];
                 match contact_sphere_plane(pos[i], r, pl.point, pl.normal) {
@@ -785,6 +765,27 @@ impl World {
     pub fn take_breaks(&mut self) -> Vec<BondBreak> {
         std::mem::take(&mut self.breaks)
     }
+}
+
+/// Force and moment on one element from its pair entries (bonds or contacts) in incidence
+/// order: the first element of a pair gets (F, M), the second (−F, −M + d × F), d from first to
+/// second.
+#[inline]
+fn gather_pairs(entries: &[u32], a: &[u32], b: &[u32], outputs: &[BondOutput], pos: &[Vec3]) -> (Vec3, Vec3) {
+    let (mut f, mut t) = (Vec3::ZERO, Vec3::ZERO);
+    for &e in entries {
+        let k = (e >> 1) as usize;
+        let o = &outputs[k];
+        if e & 1 == 0 {
+            f += o.force_on_a;
+            t += o.torque_on_a;
+        } else {
+            let d = pos[b[k] as usize] - pos[a[k] as usize];
+            f -= o.force_on_a;
+            t += d.cross(o.force_on_a) - o.torque_on_a;
+        }
+    }
+    (f, t)
 }
 
 /// `position_first` for both rayon and std iterators.
