@@ -158,3 +158,60 @@ fn guards_stop_on_non_finite_state_escape_and_overlap() {
     assert!(matches!(err, EngineError::Overlap { .. }), "{err:?}");
     assert!(err.to_string().contains("critical estimate"));
 }
+
+mod field_properties {
+    use icetank_core::lattice::floes::{Field, FieldRequest, generate_field};
+    use proptest::prelude::*;
+
+    fn field(seed: u64, c: f64) -> Field {
+        generate_field(&FieldRequest {
+            region: [0.0, 2.0, -0.6, 0.6],
+            side_min: 0.2,
+            side_max: 0.5,
+            concentration: c,
+            gap: 0.002,
+            seed,
+        })
+    }
+
+    /// Two floes overlap when neither's corners are separated on an axis of either square.
+    fn separated(a: &[(f64, f64); 4], b: &[(f64, f64); 4]) -> bool {
+        [a, b].iter().any(|poly| {
+            (0..2).any(|k| {
+                let (p, q) = (poly[k], poly[k + 1]);
+                let axis = (-(q.1 - p.1), q.0 - p.0);
+                let proj = |s: &[(f64, f64); 4]| {
+                    s.iter()
+                        .map(|v| v.0 * axis.0 + v.1 * axis.1)
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), d| (lo.min(d), hi.max(d)))
+                };
+                let (a0, a1) = proj(a);
+                let (b0, b1) = proj(b);
+                a1 <= b0 + 1e-12 || b1 <= a0 + 1e-12
+            })
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(6))]
+
+        #[test]
+        fn fields_are_packed_inside_without_overlap(seed in 0u64..1000, c in 0.5f64..0.72) {
+            let f = field(seed, c);
+            prop_assert!((f.concentration - c).abs() <= 0.01, "reached {} for {}", f.concentration, c);
+            for (i, a) in f.floes.iter().enumerate() {
+                prop_assert!(a.side >= 0.2 - 1e-12 && a.side <= 0.5 + 1e-12);
+                for (x, y) in a.corners() {
+                    prop_assert!((-1e-9..=2.0 + 1e-9).contains(&x) && (-0.6 - 1e-9..=0.6 + 1e-9).contains(&y));
+                }
+                for b in &f.floes[i + 1..] {
+                    prop_assert!(separated(&a.corners(), &b.corners()));
+                }
+            }
+            let again = field(seed, c);
+            prop_assert_eq!(&f, &again, "the seed fixes the field");
+            let other = field(seed + 1, c);
+            prop_assert!(f != other, "different seeds differ");
+        }
+    }
+}
