@@ -39,20 +39,8 @@ fn slide_on_incline(theta_deg: f64, mu: f64) -> (f64, f64) {
     let g = 9.81;
     let mut w = world(2e-6, Vec3::new(g * th.sin(), 0.0, -g * th.cos()), 1e12, 0.2, 0.3);
     w.planes.push(Plane { point: Vec3::ZERO, normal: Vec3::Z, friction: mu });
-    let s3 = 3f64.sqrt();
-    for p in [Vec3::new(0.0, 0.0, r), Vec3::new(2.0 * r, 0.0, r), Vec3::new(r, s3 * r, r)] {
-        sphere(&mut w, p, r, ParticleKind::Free);
-    }
-    w.bonds.push(0, 1, 2.0 * r);
-    w.bonds.push(1, 2, 2.0 * r);
-    w.bonds.push(0, 2, 2.0 * r);
-    w.bond_parameters.damping_ratio = 0.2;
-    let mean_vx = |w: &icetank_core::World| w.particles.velocities.iter().map(|v| v.x).sum::<f64>() / 3.0;
-    w.run_steps(50_000).unwrap();
-    let (t1, v1) = (w.time, mean_vx(&w));
-    w.run_steps(50_000).unwrap();
-    let (t2, v2) = (w.time, mean_vx(&w));
-    ((v2 - v1) / (t2 - t1), v2)
+    bonded_triangle(&mut w, r);
+    sliding_acceleration(&mut w)
 }
 
 #[test]

@@ -243,8 +243,6 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
         let side = ice_width / 2.0 - ice.clamp_width;
         clamp_distances.push(("left side".to_string(), side - (s.y + hi.y)));
         clamp_distances.push(("right side".to_string(), (s.y + lo.y) + side));
-        let band = (bottom - radius, bottom + thickness + radius);
-        let front = front_in_band(&world.structures[0].mesh, band).unwrap_or(hi.x);
         let end = start.x + front + s.speed * c.run.duration;
         clamp_distances.push(("far end".to_string(), ice.edge_x + ice.length - ice.clamp_width - end));
         for (name, d) in &clamp_distances {
