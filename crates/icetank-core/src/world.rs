@@ -625,11 +625,14 @@ impl World {
                     friction,
                 }
             };
+            // The buffers live in the structure (sized when candidates are found): taken out for
+            // the pass and put back, so the step allocates nothing here.
+            let mut outputs = std::mem::take(&mut self.structures[si].outputs);
+            let mut springs = std::mem::take(&mut self.structures[si].candidates.springs);
             let s = &self.structures[si];
             let p = &self.particles;
             let cand = &s.candidates;
-            let mut outputs = vec![MeshForce::default(); cand.active.len()];
-            let mut springs = cand.springs.clone();
+            outputs.resize(cand.active.len(), MeshForce::default());
             par_iter_mut!(outputs).zip(par_iter_mut!(springs)).enumerate().for_each(|(k, (out, spring))| {
                 let i = cand.active[k] as usize;
                 let tris = &cand.triangles[cand.start[k] as usize..cand.start[k + 1] as usize];
