@@ -123,7 +123,8 @@ pub struct CalibrateArgs {
     /// Target flexural strength σ_f, Pa.
     #[arg(long)]
     flexural: Option<f64>,
-    /// Target compressive strength σ_c, Pa (calibrates the bond shear strength).
+    /// Target compressive strength σ_c, Pa (with --flexural: calibrates the bond shear strength;
+    /// alone: both bond strengths together).
     #[arg(long)]
     compressive: Option<f64>,
     /// Target elastic modulus E, Pa (calibrates the element modulus).
@@ -199,13 +200,17 @@ pub fn cmd_calibrate(a: CalibrateArgs) -> CliResult<()> {
         let it = evaluate(start, &specimen, true).map_err(|e| Failure::Run(e.to_string()))?;
         (it.bonds, it.bending, it.compression, 1, true)
     } else {
-        let Some(flexural) = a.flexural else {
+        if a.flexural.is_none() && a.compressive.is_none() {
             return Err(Failure::Input(
-                "give --flexural (Pa) to calibrate, or --evaluate to run the tests once".into(),
+                "give --flexural and/or --compressive (Pa) to calibrate, or --evaluate to run the tests once".into(),
             ));
-        };
-        positive("flexural", flexural)?;
-        let t = Targets { flexural, compressive: a.compressive, modulus: a.modulus };
+        }
+        for (name, v) in [("flexural", a.flexural), ("compressive", a.compressive), ("modulus", a.modulus)] {
+            if let Some(v) = v {
+                positive(name, v)?;
+            }
+        }
+        let t = Targets { flexural: a.flexural, compressive: a.compressive, modulus: a.modulus };
         let c = calibrate(start, &specimen, &t, a.tolerance, 8).map_err(|e| Failure::Run(e.to_string()))?;
         (c.bonds, c.bending, c.compression, c.iterations.len(), c.converged)
     };

@@ -5,7 +5,7 @@ use clap::Args;
 use icetank_core::analysis::stats::student_t_975;
 use icetank_io::case::load_case;
 use icetank_io::report::{lindqvist_for_case, read_loads};
-use icetank_io::runner::{RunOptions, RunOutcome, Summary, run_case};
+use icetank_io::runner::{Previous, RunOptions, RunOutcome, Summary, previous_run, resume_case, run_case};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -53,8 +53,21 @@ fn run_one(path: &Path, args: &CaseArgs, out: PathBuf, threads: usize, quiet: bo
         interrupt: Arc::new(AtomicBool::new(false)),
         stop_after_steps: None,
     };
-    eprintln!("run {} → {}", lc.case.name, out.display());
-    let outcome = run_case(&lc, built, &opts, &mut |p| show(&pb, p))?;
+    // A family that was stopped goes on: finished members are reused, stopped ones resumed.
+    let outcome = match previous_run(&out, &lc) {
+        Some(Previous::Finished(s)) => {
+            eprintln!("run {} → {}: finished earlier, reused (delete it to rerun)", lc.case.name, out.display());
+            return Ok(*s);
+        }
+        Some(Previous::Resumable) => {
+            eprintln!("run {} → {}: resumed from its checkpoint", lc.case.name, out.display());
+            resume_case(&lc, &built.plan, built.info.warnings.clone(), &opts, &mut |p| show(&pb, p))?
+        }
+        None => {
+            eprintln!("run {} → {}", lc.case.name, out.display());
+            run_case(&lc, built, &opts, &mut |p| show(&pb, p))?
+        }
+    };
     pb.finish_and_clear();
     match outcome {
         RunOutcome::Finished(s) => Ok(*s),

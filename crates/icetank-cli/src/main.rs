@@ -176,6 +176,14 @@ pub fn set_threads(threads: Option<usize>) -> usize {
 
 pub fn load(path: &Path, a: &CaseArgs) -> CliResult<(LoadedCase, Built)> {
     let lc = load_case(path, a.preset.as_deref(), &a.sets)?;
+    let (radius, layers) = icetank_io::build::resolution(&lc.case);
+    if let Some(cache) = icetank_io::material::pending_calibration(&lc.case, radius, layers) {
+        eprintln!(
+            "calibrating the ice material at {layers} layers (R = {radius:.4} m): virtual bending and compression \
+             tests, a few minutes; the result is cached in {}",
+            cache.display()
+        );
+    }
     let built = build(&lc, a.force)?;
     Ok((lc, built))
 }
@@ -343,6 +351,30 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
     println!("  l_c           {:.3} m (E = {:e} Pa)", i.characteristic_length_m, i.characteristic_modulus_pa);
     for (name, d) in &i.clamp_distances_m {
         println!("  clamp         {name}: {d:.3} m from the path ({:.1} l_c)", d / i.characteristic_length_m);
+    }
+    match &i.calibration {
+        None => println!(
+            "  bond strength σ_b^n = {:.4e} Pa, σ_b^s = {:.4e} Pa (as given)",
+            i.bond_normal_strength_pa, i.bond_shear_strength_pa
+        ),
+        Some(c) => {
+            let r = &c.record;
+            println!(
+                "  bond strength σ_b^n = {:.4e} Pa, σ_b^s = {:.4e} Pa, calibrated at {} layers in {} iteration(s) \
+                 ({}: {})",
+                r.bond_normal_strength_pa,
+                r.bond_shear_strength_pa,
+                r.layers,
+                r.iterations,
+                if c.from_cache { "cached" } else { "ran now, cached" },
+                c.cache_file.display()
+            );
+            let target = |v: Option<f64>| v.map_or("no target".to_string(), |t| format!("target {t:.4e} Pa"));
+            println!("    virtual σ_f   {:.4e} Pa ({})", r.flexural_pa, target(r.target_flexural_pa));
+            if let Some(sc) = r.compressive_pa {
+                println!("    virtual σ_c   {:.4e} Pa ({})", sc, target(r.target_compressive_pa));
+            }
+        }
     }
     println!("  memory        about {:.0} MB", i.memory_bytes as f64 / 1e6);
     println!("  run time      about {} on {} thread(s)", human_duration(estimate), rayon::current_num_threads());

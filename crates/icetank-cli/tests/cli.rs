@@ -8,8 +8,15 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
 }
 
+/// Runs the binary with calibrations cached in a per-process directory (never the user's cache).
 fn icetank(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_icetank")).args(args).current_dir(root()).output().unwrap()
+    let cache = std::env::temp_dir().join(format!("icetank-cli-{}-cache", std::process::id()));
+    Command::new(env!("CARGO_BIN_EXE_icetank"))
+        .args(args)
+        .env("ICETANK_CACHE_DIR", cache)
+        .current_dir(root())
+        .output()
+        .unwrap()
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -335,6 +342,12 @@ fn repeat_and_sweep_compare_runs() {
     let table = std::fs::read_to_string(d.join("sw/sweep.csv")).unwrap();
     assert_eq!(table.lines().count(), 3);
     image::open(d.join("sw/sweep.png")).unwrap();
+    // The same sweep again reuses its finished runs and reports the same table.
+    let out = icetank(&args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert_eq!(err.matches("finished earlier, reused").count(), 2, "{err}");
+    assert_eq!(std::fs::read_to_string(d.join("sw/sweep.csv")).unwrap(), table);
     let _ = std::fs::remove_dir_all(d);
 }
 
@@ -378,4 +391,85 @@ fn an_unwritable_output_directory_is_a_clear_error() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("/dev/null/run"), "{err}");
     assert!(!err.contains("panicked"));
+}
+
+/// A full disk (loads.csv and then the checkpoint's temp file routed to /dev/full, which fails
+/// every write with ENOSPC): a clear error naming the file, exit 1, and the checkpoint from
+/// before the disk filled stays readable, so the run resumes once there is room.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_disk_is_a_clear_error_and_keeps_the_last_checkpoint() {
+    let d = tmp("disk-full");
+    std::os::unix::fs::symlink("/dev/full", d.join("loads.csv")).unwrap();
+    let out = run_tiny(&d, &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("loads.csv") && err.contains("No space left"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!d.join("summary.json").exists());
+
+    // A run with a checkpoint, then a full disk at its next checkpoint.
+    let d = tmp("disk-full-checkpoint");
+    let out = run_tiny(&d, &["--checkpoint-every", "0.1", "--stop-after-steps", "4000"]);
+    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    let good = std::fs::read(d.join("checkpoint.bin")).unwrap();
+    std::os::unix::fs::symlink("/dev/full", d.join("checkpoint.tmp")).unwrap();
+    let out = icetank(&["run", "--resume", d.to_str().unwrap(), "--quiet"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("checkpoint.tmp") && err.contains("No space left"), "{err}");
+    assert_eq!(std::fs::read(d.join("checkpoint.bin")).unwrap(), good, "the last checkpoint is untouched");
+    assert!(!d.join("checkpoint.tmp").exists(), "no partial checkpoint left behind");
+    let out = icetank(&["run", "--resume", d.to_str().unwrap(), "--quiet"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let _ = std::fs::remove_dir_all(d);
+}
+
+/// A case that states the measured flexural strength instead of bond strengths: the first
+/// build calibrates at the case's resolution (virtual σ_f within 3 % of the target), later
+/// builds take it from the cache, and a run records the strengths it used.
+#[test]
+fn a_case_with_measured_strengths_is_calibrated_once_and_cached() {
+    let case = "cases/examples/plate-calibrated.toml";
+    let cache = std::env::temp_dir().join(format!("icetank-cli-{}-cache", std::process::id()));
+    let first = icetank(&["check", case, "--preset", "smoke", "--json"]);
+    let err = String::from_utf8_lossy(&first.stderr);
+    assert!(first.status.success(), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&first.stdout).unwrap();
+    let c = &v["calibration"];
+    let cache_file = PathBuf::from(c["cache_file"].as_str().unwrap());
+    assert!(cache_file.starts_with(&cache) && cache_file.exists(), "{cache_file:?}");
+    let sigma_f = c["flexural_pa"].as_f64().unwrap();
+    assert!((sigma_f / 33.4e3 - 1.0).abs() <= 0.03, "virtual σ_f {sigma_f}");
+    let strength = v["bond_normal_strength_pa"].as_f64().unwrap();
+    assert_eq!(strength, c["bond_normal_strength_pa"].as_f64().unwrap());
+    assert_eq!(strength, v["bond_shear_strength_pa"].as_f64().unwrap(), "one target: σ_b^n = σ_b^s");
+    assert_ne!(strength, 62e3, "not the paper's value the case extends");
+
+    let again = icetank(&["check", case, "--preset", "smoke", "--json"]);
+    let w: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(w["calibration"]["from_cache"], true);
+    assert!(!String::from_utf8_lossy(&again.stderr).contains("calibrating"));
+    assert_eq!(w["bond_normal_strength_pa"], v["bond_normal_strength_pa"]);
+
+    // The case as run carries the calibrated strengths and the calibration record.
+    let d = tmp("calibrated");
+    let out = icetank(&[
+        "run",
+        case,
+        "--preset",
+        "smoke",
+        "--quiet",
+        "--out",
+        d.to_str().unwrap(),
+        "--stop-after-steps",
+        "10",
+    ]);
+    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    let as_run: toml::Table = toml::from_str(&std::fs::read_to_string(d.join("case.toml")).unwrap()).unwrap();
+    let m = &as_run["ice"]["material"];
+    assert_eq!(m["bond_normal_strength"].as_float(), Some(strength));
+    assert!(m.get("calibrate").is_none());
+    assert_eq!(as_run["derived"]["calibration"]["flexural_pa"].as_float(), Some(sigma_f));
+    let _ = std::fs::remove_dir_all(d);
 }

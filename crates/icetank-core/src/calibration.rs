@@ -200,7 +200,7 @@ fn quasi_static_damping(w: &World, length: Real) -> Real {
 /// What the calibration should reproduce, Pa.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Targets {
-    pub flexural: Real,
+    pub flexural: Option<Real>,
     pub compressive: Option<Real>,
     pub modulus: Option<Real>,
 }
@@ -231,9 +231,9 @@ pub fn evaluate(bonds: BondParameters, s: &Specimen, compression: bool) -> Resul
 
 /// Iterates the bond strengths (and E_p when a modulus is asked for) until the virtual tests
 /// hit the targets within `tolerance` (relative). The strengths of a quasi-static test scale
-/// linearly with the bond strength, so each step is a secant update through the origin:
-/// σ_b^n ← σ_b^n σ_f,target / σ_f (and σ_b^s from σ_c when a compressive strength is given,
-/// else σ_b^s = σ_b^n); E_p ← E_p E_target / E.
+/// linearly with the bond strength, so each step is a secant update through the origin.
+/// With both strengths given, σ_b^n follows σ_f and σ_b^s follows σ_c; with one of them,
+/// σ_b^n = σ_b^s follow it together; E_p ← E_p E_target / E (bending slope).
 pub fn calibrate(
     start: BondParameters,
     s: &Specimen,
@@ -241,8 +241,10 @@ pub fn calibrate(
     tolerance: Real,
     max_iterations: u32,
 ) -> Result<Calibration, EngineError> {
+    assert!(t.flexural.is_some() || t.compressive.is_some(), "a strength target is required");
     let mut bonds = start;
-    if t.compressive.is_none() {
+    let both = t.flexural.is_some() && t.compressive.is_some();
+    if !both {
         bonds.shear_strength = bonds.normal_strength;
     }
     let mut iterations = Vec::new();
@@ -250,10 +252,9 @@ pub fn calibrate(
         let it = evaluate(bonds, s, t.compressive.is_some())?;
         iterations.push(it);
         let miss = |got: Real, want: Real| (got / want - 1.0).abs();
-        let mut ok = miss(it.bending.strength, t.flexural) <= tolerance;
-        if let (Some(c), Some(r)) = (t.compressive, it.compression) {
-            ok &= miss(r.strength, c) <= tolerance;
-        }
+        let flexural = t.flexural.map(|f| (it.bending.strength, f));
+        let compressive = t.compressive.zip(it.compression).map(|(c, r)| (r.strength, c));
+        let mut ok = [flexural, compressive].iter().flatten().all(|&(got, want)| miss(got, want) <= tolerance);
         if let Some(e) = t.modulus {
             ok &= miss(it.bending.modulus, e) <= tolerance;
         }
@@ -271,10 +272,17 @@ pub fn calibrate(
         {
             bonds.modulus *= e / it.bending.modulus;
         }
-        bonds.normal_strength *= t.flexural / it.bending.strength.max(1e-9);
-        match (t.compressive, it.compression) {
-            (Some(c), Some(r)) => bonds.shear_strength *= c / r.strength.max(1e-9),
-            _ => bonds.shear_strength = bonds.normal_strength,
+        let ratio = |(got, want): (Real, Real)| want / got.max(1e-9);
+        match (flexural, compressive) {
+            (Some(f), Some(c)) => {
+                bonds.normal_strength *= ratio(f);
+                bonds.shear_strength *= ratio(c);
+            }
+            (Some(one), None) | (None, Some(one)) => {
+                bonds.normal_strength *= ratio(one);
+                bonds.shear_strength = bonds.normal_strength;
+            }
+            (None, None) => unreachable!("asserted above"),
         }
     }
 }
@@ -321,7 +329,8 @@ mod tests {
     fn calibration_hits_a_flexural_target() {
         let s = small();
         let c =
-            calibrate(bonds(60e3), &s, &Targets { flexural: 30e3, compressive: None, modulus: None }, 0.03, 6).unwrap();
+            calibrate(bonds(60e3), &s, &Targets { flexural: Some(30e3), compressive: None, modulus: None }, 0.03, 6)
+                .unwrap();
         assert!(c.converged, "{:?}", c.iterations.iter().map(|i| i.bending.strength).collect::<Vec<_>>());
         assert!((c.bending.strength / 30e3 - 1.0).abs() <= 0.03);
         assert!(c.iterations.len() <= 4);

@@ -58,6 +58,14 @@ pub struct WorldParameters {
     pub max_overlap: Real,
     /// Box particles must stay in, m (None: unbounded).
     pub bounds: Option<(Vec3, Vec3)>,
+    /// Largest allowed growth of the free elements' kinetic energy from one guard check to the
+    /// next, as a factor. A numerical instability grows by many orders of magnitude within a
+    /// hundred steps; physical loading cannot.
+    pub max_energy_growth: Real,
+    /// Speed, m/s, below which kinetic energy is never called a jump: the growth is measured
+    /// from at least ½ M v² with M the mass of all free elements (a sheet settling from rest
+    /// must not trip the guard).
+    pub energy_floor_speed: Real,
 }
 
 impl Default for WorldParameters {
@@ -71,6 +79,8 @@ impl Default for WorldParameters {
             guard_every: 100,
             max_overlap: 0.5,
             bounds: None,
+            max_energy_growth: 100.0,
+            energy_floor_speed: 0.1,
         }
     }
 }
@@ -94,6 +104,24 @@ pub enum EngineError {
          an explosion of the lattice (time step too large: critical estimate {dt_critical:.3e} s) or a missing wall"
     )]
     Escaped { step: u64, time: Real, label: u32, x: Real, y: Real, z: Real, dt_critical: Real },
+    #[error(
+        "step {step} (t = {time:.6} s): the kinetic energy of the ice jumped from {before:.3e} J to {after:.3e} J \
+         within {steps} steps (limit: {limit}×); the fastest element is {label} at {speed:.3} m/s. Likely cause: \
+         a numerical instability, the time step {dt:.3e} s being too large for E_p (critical estimate \
+         {dt_critical:.3e} s). Fix: lower run.dt or use \"auto\""
+    )]
+    EnergyJump {
+        step: u64,
+        time: Real,
+        before: Real,
+        after: Real,
+        steps: u64,
+        limit: Real,
+        label: u32,
+        speed: Real,
+        dt: Real,
+        dt_critical: Real,
+    },
 }
 
 /// Phases of the step that can be run alone ([`World::run_phase`]).
@@ -146,6 +174,8 @@ pub struct World {
     pub broken: usize,
     ready: bool,
     rebuilds_since_reorder: u32,
+    /// Free elements' kinetic energy at the last guard check, J, and its step.
+    guard_energy: (Real, u64),
     #[serde(skip)]
     pub timings: PhaseTimes,
 }
@@ -170,6 +200,7 @@ impl World {
             broken: 0,
             ready: false,
             rebuilds_since_reorder: 0,
+            guard_energy: (0.0, 0),
             timings: PhaseTimes::default(),
         }
     }
@@ -200,6 +231,7 @@ impl World {
         }
         self.update_neighbours().expect("a fresh world has no moved particles");
         self.compute_forces();
+        self.guard_energy = (self.free_kinetic_energy().0, self.steps);
         self.ready = true;
     }
 
@@ -221,7 +253,57 @@ impl World {
         self.timings.integration += t2.elapsed();
         self.time += self.params.dt;
         self.steps += 1;
-        if self.steps.is_multiple_of(self.params.guard_every.max(1)) { self.check() } else { Ok(()) }
+        if self.steps.is_multiple_of(self.params.guard_every.max(1)) {
+            self.check()?;
+            self.check_energy()
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Translational plus rotational kinetic energy of the free elements, J, and their mass, kg.
+    fn free_kinetic_energy(&self) -> (Real, Real) {
+        let p = &self.particles;
+        let free = |i: usize| p.kinds[i] == ParticleKind::Free;
+        let energy = crate::parallel::sum_indexed(p.len(), 0.0, |i| {
+            if free(i) {
+                0.5 * p.masses[i] * p.velocities[i].length_squared()
+                    + 0.5 * p.inertias[i] * p.angular_velocities[i].length_squared()
+            } else {
+                0.0
+            }
+        });
+        let mass = crate::parallel::sum_indexed(p.len(), 0.0, |i| if free(i) { p.masses[i] } else { 0.0 });
+        (energy, mass)
+    }
+
+    /// Energy-jump guard: the free elements' kinetic energy may not grow by more than
+    /// `max_energy_growth` between two checks (measured from at least the floor energy).
+    fn check_energy(&mut self) -> Result<(), EngineError> {
+        let (energy, mass) = self.free_kinetic_energy();
+        let (before, since) = self.guard_energy;
+        self.guard_energy = (energy, self.steps);
+        let floor = 0.5 * mass * self.params.energy_floor_speed * self.params.energy_floor_speed;
+        if energy <= self.params.max_energy_growth * before.max(floor) {
+            return Ok(());
+        }
+        let p = &self.particles;
+        let (speed, i) = (0..p.len())
+            .filter(|&i| p.kinds[i] == ParticleKind::Free)
+            .map(|i| (p.velocities[i].length(), i))
+            .fold((0.0, 0), |best, c| if c.0 > best.0 { c } else { best });
+        Err(EngineError::EnergyJump {
+            step: self.steps,
+            time: self.time,
+            before,
+            after: energy,
+            steps: self.steps - since,
+            limit: self.params.max_energy_growth,
+            label: p.labels[i],
+            speed,
+            dt: self.params.dt,
+            dt_critical: self.critical_time_step(),
+        })
     }
 
     /// Runs one phase of the step on the current state (for kernel benchmarks).

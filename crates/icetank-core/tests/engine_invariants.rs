@@ -159,6 +159,36 @@ fn guards_stop_on_non_finite_state_escape_and_overlap() {
     assert!(err.to_string().contains("critical estimate"));
 }
 
+/// A bonded pair stepped above its critical time step: the energy-jump guard stops the run
+/// while the state is still finite; the same pair at a fifth of the critical step, falling
+/// from rest under gravity, never trips it.
+#[test]
+fn energy_jump_guard_stops_an_unstable_run_and_only_that() {
+    use icetank_core::EngineError;
+    let pair = |dt_factor: f64| {
+        let r = 0.01;
+        let mut w = world(1e-5, Vec3::new(0.0, 0.0, -9.81), 1e12, 0.3, 0.5);
+        w.params.guard_every = 10;
+        let a = sphere(&mut w, Vec3::ZERO, r, ParticleKind::Free);
+        let b = sphere(&mut w, Vec3::new(2.0 * r, 0.0, 0.0), r, ParticleKind::Free);
+        w.bonds.push(a as u32, b as u32, 2.0 * r);
+        w.particles.velocities[b] = Vec3::new(0.01, 0.0, 0.0);
+        w.params.dt = dt_factor * w.critical_time_step();
+        w
+    };
+    let mut stable = pair(0.2);
+    stable.run_steps(5_000).expect("a stable step never trips the guard");
+    let mut unstable = pair(3.0);
+    let err = unstable.run_steps(5_000).unwrap_err();
+    match &err {
+        EngineError::EnergyJump { before, after, limit, .. } => assert!(after > &(limit * before)),
+        other => panic!("expected an energy jump, got {other:?}"),
+    }
+    assert!(unstable.particles.velocities.iter().all(|v| v.is_finite()), "caught before overflow");
+    let text = err.to_string();
+    assert!(text.contains("jumped") && text.contains("critical estimate"), "{text}");
+}
+
 mod field_properties {
     use icetank_core::lattice::floes::{Field, FieldRequest, generate_field};
     use proptest::prelude::*;

@@ -2,7 +2,6 @@
 
 use crate::case::{IceKind, LoadedCase, StructureKind, TimeStep};
 use crate::error::{CaseError, IoError};
-use icetank_core::bonds::BondParameters;
 use icetank_core::lattice::floes::{FieldRequest, generate_field};
 use icetank_core::lattice::{add_bonded_sites, hcp_block, layers_for_radius, radius_for_layers, thickness_of};
 use icetank_core::math::GRAVITY;
@@ -36,7 +35,21 @@ pub struct BuildInfo {
     pub fully_in_ice_s: f64,
     pub window_s: [f64; 2],
     pub memory_bytes: u64,
+    /// Bond strengths the run uses, Pa (given, or calibrated).
+    pub bond_normal_strength_pa: f64,
+    pub bond_shear_strength_pa: f64,
+    /// The calibration behind them, when the case asked for one, with its cache file and
+    /// whether it came from the cache.
+    pub calibration: Option<CalibrationInfo>,
     pub warnings: Vec<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct CalibrationInfo {
+    #[serde(flatten)]
+    pub record: crate::material::CalibrationRecord,
+    pub cache_file: std::path::PathBuf,
+    pub from_cache: bool,
 }
 
 /// The time line of a run, in tow time (0 when the tow starts; settling is before it).
@@ -56,6 +69,16 @@ pub struct Built {
     pub plan: RunPlan,
 }
 
+/// Element radius, m, and layers through the thickness of a validated case.
+pub fn resolution(c: &crate::case::Case) -> (f64, u32) {
+    let ice = &c.ice;
+    match (ice.layers, ice.radius) {
+        (Some(n), _) => (radius_for_layers(ice.thickness, n), n),
+        (None, Some(r)) => (r, layers_for_radius(ice.thickness, r)),
+        _ => unreachable!("validated"),
+    }
+}
+
 /// Builds the world of a case. A run.dt above the critical estimate is refused unless
 /// `force` is set.
 pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
@@ -63,22 +86,11 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
     let ice = &c.ice;
     let m = &ice.material;
     let mut warnings = Vec::new();
-    let (radius, layers) = match (ice.layers, ice.radius) {
-        (Some(n), _) => (radius_for_layers(ice.thickness, n), n),
-        (None, Some(r)) => (r, layers_for_radius(ice.thickness, r)),
-        _ => unreachable!("validated"),
-    };
+    let (radius, layers) = resolution(c);
     let thickness = thickness_of(radius, layers);
     let tank = &c.tank;
-    let bond_parameters = BondParameters {
-        modulus: m.elastic_modulus,
-        poisson: m.poisson,
-        normal_strength: m.bond_normal_strength,
-        shear_strength: m.bond_shear_strength,
-        friction: m.bond_friction,
-        radius_multiplier: m.bond_radius_ratio,
-        damping_ratio: m.bond_damping,
-    };
+    let resolved = crate::material::resolve_bonds(c, radius, layers)?;
+    let bond_parameters = resolved.bonds;
     let material = ContactMaterial {
         modulus: m.elastic_modulus,
         poisson: m.poisson,
@@ -295,6 +307,13 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
         fully_in_ice_s: fully_in_ice,
         window_s: window,
         memory_bytes: (n as u64) * 330 + (nb as u64) * 130,
+        bond_normal_strength_pa: bond_parameters.normal_strength,
+        bond_shear_strength_pa: bond_parameters.shear_strength,
+        calibration: resolved.calibration.map(|(record, cache_file, from_cache)| CalibrationInfo {
+            record,
+            cache_file,
+            from_cache,
+        }),
         warnings,
     };
     let plan = RunPlan {

@@ -135,10 +135,12 @@ pub struct IceMaterial {
     pub elastic_modulus: f64,
     #[serde(default = "poisson")]
     pub poisson: f64,
-    /// Bond tensile strength σ_b^n, Pa.
-    pub bond_normal_strength: f64,
-    /// Bond shear strength σ_b^s, Pa.
-    pub bond_shear_strength: f64,
+    /// Bond tensile strength σ_b^n, Pa (with `calibrate`: the start of the iteration).
+    #[serde(default)]
+    pub bond_normal_strength: Option<f64>,
+    /// Bond shear strength σ_b^s, Pa (with `calibrate`: the start of the iteration).
+    #[serde(default)]
+    pub bond_shear_strength: Option<f64>,
     /// Mohr–Coulomb friction of bonds μ_b.
     #[serde(default = "point_two")]
     pub bond_friction: f64,
@@ -154,6 +156,21 @@ pub struct IceMaterial {
     /// Bond disk radius over element radius λ̄.
     #[serde(default = "unit")]
     pub bond_radius_ratio: f64,
+    /// Measured strengths to calibrate the bond strengths against (virtual tests at the case's
+    /// resolution, run once and cached; see docs/calibration.md).
+    #[serde(default)]
+    pub calibrate: Option<CalibrationTargets>,
+}
+
+/// What the model ice measured, Pa: the bond strengths are iterated until the virtual
+/// three-point bending and uniaxial compression tests reproduce them.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationTargets {
+    /// σ_f, Pa.
+    pub flexural_strength: Option<f64>,
+    /// σ_c, Pa.
+    pub compressive_strength: Option<f64>,
 }
 
 fn poisson() -> f64 {
@@ -605,8 +622,40 @@ pub fn validate(c: &Case) -> Result<(), (String, String)> {
     let m = &i.material;
     check("ice.material.elastic_modulus", m.elastic_modulus, 1e3, 1e11, "the element modulus (Pa)")?;
     check("ice.material.poisson", m.poisson, 0.0, 0.49, "Poisson's ratio")?;
-    positive("ice.material.bond_normal_strength", m.bond_normal_strength, "the bond tensile strength (Pa)")?;
-    positive("ice.material.bond_shear_strength", m.bond_shear_strength, "the bond shear strength (Pa)")?;
+    for (key, v, what) in [
+        ("ice.material.bond_normal_strength", m.bond_normal_strength, "the bond tensile strength (Pa)"),
+        ("ice.material.bond_shear_strength", m.bond_shear_strength, "the bond shear strength (Pa)"),
+    ] {
+        match v {
+            Some(v) => positive(key, v, what)?,
+            None if m.calibrate.is_none() => {
+                return Err((
+                    key.into(),
+                    format!(
+                        "missing: give {what}, or the measured strengths to calibrate it from \
+                         ([ice.material.calibrate] flexural_strength and/or compressive_strength, Pa)"
+                    ),
+                ));
+            }
+            None => {}
+        }
+    }
+    if let Some(t) = &m.calibrate {
+        if t.flexural_strength.is_none() && t.compressive_strength.is_none() {
+            return Err((
+                "ice.material.calibrate".into(),
+                "give flexural_strength and/or compressive_strength (Pa) to calibrate against".into(),
+            ));
+        }
+        for (key, v) in [
+            ("ice.material.calibrate.flexural_strength", t.flexural_strength),
+            ("ice.material.calibrate.compressive_strength", t.compressive_strength),
+        ] {
+            if let Some(v) = v {
+                check(key, v, 100.0, 1e9, "a measured strength (Pa)")?;
+            }
+        }
+    }
     check("ice.material.bond_friction", m.bond_friction, 0.0, 2.0, "the bond friction")?;
     check("ice.material.friction", m.friction, 0.0, 2.0, "the ice–ice friction")?;
     check(

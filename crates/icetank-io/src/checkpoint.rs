@@ -29,6 +29,14 @@ impl Interval {
         }
     }
 
+    /// The case-file form that [`Interval::parse`] reads back.
+    pub fn to_toml(self) -> toml::Value {
+        match self {
+            Interval::Simulated(s) => toml::Value::Float(s),
+            Interval::WallClock(s) => toml::Value::String(format!("{s}s")),
+        }
+    }
+
     pub fn parse_str(s: &str) -> Result<Interval, String> {
         let s = s.trim();
         let bad =
@@ -81,10 +89,14 @@ pub fn write_checkpoint(dir: &Path, cp: &Checkpoint) -> Result<(), IoError> {
     let [latest, previous] = checkpoint_paths(dir);
     let tmp = dir.join("checkpoint.tmp");
     let bytes = bincode::serialize(cp).map_err(|e| IoError::Other(format!("cannot encode the checkpoint: {e}")))?;
-    {
-        let mut f = std::fs::File::create(&tmp).map_err(|e| IoError::file(&tmp, e))?;
-        f.write_all(&bytes).map_err(|e| IoError::file(&tmp, e))?;
-        f.sync_all().map_err(|e| IoError::file(&tmp, e))?;
+    let written = std::fs::File::create(&tmp).and_then(|mut f| {
+        f.write_all(&bytes)?;
+        f.sync_all()
+    });
+    if let Err(e) = written {
+        // A full disk leaves a partial temp file: remove it; the last checkpoints stay as they were.
+        let _ = std::fs::remove_file(&tmp);
+        return Err(IoError::file(&tmp, e));
     }
     if latest.exists() {
         std::fs::rename(&latest, &previous).map_err(|e| IoError::file(&previous, e))?;

@@ -9,6 +9,7 @@ pub mod build;
 pub mod case;
 pub mod checkpoint;
 pub mod error;
+pub mod material;
 pub mod mesh_files;
 pub mod plots;
 pub mod recorders;

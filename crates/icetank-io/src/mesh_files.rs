@@ -18,9 +18,22 @@ pub fn load_mesh(path: &Path, scale: f64, offset: Vec3, key: &str) -> Result<Loa
     let bytes = std::fs::read(path).map_err(|e| {
         CaseError::new(path, key, format!("cannot read the mesh file: {e} (paths are relative to the case file)"))
     })?;
-    let soup = match ext.as_str() {
-        "stl" => read_stl(&bytes).map_err(|m| CaseError::new(path, key, m))?,
-        "obj" => read_obj(&bytes).map_err(|m| CaseError::new(path, key, m))?,
+    parse_mesh(&bytes, &ext, scale, offset, path, key)
+}
+
+/// Reads a mesh from the bytes of an STL or OBJ file (`ext`: "stl" or "obj"); `path` and `key`
+/// only name the source in errors and warnings.
+pub fn parse_mesh(
+    bytes: &[u8],
+    ext: &str,
+    scale: f64,
+    offset: Vec3,
+    path: &Path,
+    key: &str,
+) -> Result<LoadedMesh, CaseError> {
+    let soup = match ext {
+        "stl" => read_stl(bytes).map_err(|m| CaseError::new(path, key, m))?,
+        "obj" => read_obj(bytes).map_err(|m| CaseError::new(path, key, m))?,
         other => {
             return Err(CaseError::new(
                 path,

@@ -5,7 +5,7 @@ use crate::case::{Case, StructureKind};
 use crate::error::IoError;
 use icetank_core::analysis::lindqvist::{LindqvistInput, LindqvistResult, lindqvist};
 use icetank_core::analysis::stats::{PeakRule, Statistics, statistics, window};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -63,7 +63,7 @@ pub fn read_loads(path: &Path) -> Result<LoadHistory, IoError> {
     Ok(h)
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ComponentStats {
     pub mean: f64,
     pub std: f64,
@@ -89,13 +89,13 @@ impl From<Statistics> for ComponentStats {
 }
 
 /// Ice resistance: the positive magnitude −F_x of the load on a structure towed in +x.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct IceLoad {
     pub mean: f64,
     pub max: f64,
     pub mean_peak: f64,
     pub std: f64,
-    pub note: &'static str,
+    pub note: String,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -136,14 +136,14 @@ pub fn stats_report(h: &LoadHistory, w: [f64; 2], rule: &PeakRule) -> Result<Sta
             max: s.max,
             mean_peak: s.mean_peak,
             std: s.std,
-            note: "ice resistance: the positive magnitude -F_x (N) of the load on a structure towed in +x",
+            note: "ice resistance: the positive magnitude -F_x (N) of the load on a structure towed in +x".into(),
         },
         peak_rule: *rule,
     })
 }
 
 /// Lindqvist's resistance for a ship case, with the inputs it used.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LindqvistReport {
     pub inputs: LindqvistInput,
     #[serde(flatten)]

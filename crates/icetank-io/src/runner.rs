@@ -9,7 +9,7 @@ use crate::recorders::{BreakRecorder, FrameRecorder, LoadRecorder};
 use crate::report::{lindqvist_for_case, read_loads, stats_report};
 use icetank_core::World;
 use icetank_core::analysis::stats::PeakRule;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -52,7 +52,7 @@ pub enum RunError {
     Engine(#[from] icetank_core::EngineError),
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Summary {
     pub case: String,
     pub preset: Option<String>,
@@ -81,18 +81,18 @@ pub struct Summary {
     pub ice_concentration: Option<f64>,
     pub lindqvist: Option<crate::report::LindqvistReport>,
     pub full_scale: Option<FullScale>,
-    pub units: &'static str,
+    pub units: String,
     pub warnings: Vec<String>,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct BondCounts {
     pub initial: usize,
     pub broken: usize,
 }
 
 /// The ice loads at full scale (Froude–Cauchy, forces × λ³).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FullScale {
     pub scale: f64,
     pub ice_load_mean_n: f64,
@@ -124,11 +124,47 @@ pub fn run_case(
     let _ = std::fs::remove_dir_all(dir.join("frames"));
     let _ = std::fs::remove_dir_all(dir.join("snapshots"));
     set_status(dir, "running")?;
-    write_case_as_run(lc, &built, dir)?;
+    write_case_as_run(lc, &built, opts.checkpoint, dir)?;
     let Built { mut world, info, plan } = built;
     world.prepare();
     let state = RecorderState::default();
     drive(lc, &mut world, &plan, info.warnings.clone(), state, opts, progress)
+}
+
+/// A stable digest of a loaded case (after `extends`, preset and overrides): two runs with the
+/// same fingerprint are the same run.
+pub fn fingerprint(lc: &LoadedCase) -> String {
+    let mut table = lc.table.clone();
+    table.remove("presets");
+    let text = toml::to_string(&table).unwrap_or_default();
+    format!("{:016x}", crate::material::fnv1a(&format!("{}|{:?}|{text}", env!("CARGO_PKG_VERSION"), lc.preset)))
+}
+
+/// What a run directory already holds of this very case.
+pub enum Previous {
+    /// Finished, with its summary.
+    Finished(Box<Summary>),
+    /// Stopped with a readable checkpoint: resume it.
+    Resumable,
+}
+
+/// Looks at `dir` for an earlier run of the same case (same fingerprint in its case.toml):
+/// lets a sweep or repeat that was stopped go on from where it stood.
+pub fn previous_run(dir: &Path, lc: &LoadedCase) -> Option<Previous> {
+    let text = std::fs::read_to_string(dir.join("case.toml")).ok()?;
+    let table: toml::Table = toml::from_str(&text).ok()?;
+    let fp = table.get("derived")?.get("fingerprint")?.as_str()?;
+    if fp != fingerprint(lc) {
+        return None;
+    }
+    let status = std::fs::read_to_string(dir.join(STATUS)).unwrap_or_default();
+    if status.starts_with("finished")
+        && let Ok(s) = std::fs::read_to_string(dir.join("summary.json"))
+        && let Ok(summary) = serde_json::from_str::<Summary>(&s)
+    {
+        return Some(Previous::Finished(Box::new(summary)));
+    }
+    read_checkpoint(dir).ok().map(|_| Previous::Resumable)
 }
 
 /// Continues a stopped run from its latest checkpoint; outputs are cut back to the checkpoint
@@ -147,7 +183,7 @@ pub fn resume_case(
     drive(lc, &mut world, plan, warnings, cp.recorders, opts, progress)
 }
 
-fn write_case_as_run(lc: &LoadedCase, built: &Built, dir: &Path) -> Result<(), IoError> {
+fn write_case_as_run(lc: &LoadedCase, built: &Built, checkpoint: Option<Interval>, dir: &Path) -> Result<(), IoError> {
     let mut table = lc.table.clone();
     table.remove("presets");
     let info = &built.info;
@@ -164,10 +200,27 @@ fn write_case_as_run(lc: &LoadedCase, built: &Built, dir: &Path) -> Result<(), I
         .insert("window_s".into(), toml::Value::Array(info.window_s.iter().map(|v| toml::Value::Float(*v)).collect()));
     let sets: Vec<toml::Value> = lc.overrides.iter().map(|(k, v)| toml::Value::String(format!("{k}={v}"))).collect();
     derived.insert("overrides".into(), toml::Value::Array(sets));
+    derived.insert("fingerprint".into(), toml::Value::String(fingerprint(lc)));
     table.insert("derived".into(), toml::Value::Table(derived));
-    // The dt actually used, so a rerun of this file is the same run.
+    // The dt actually used, so a rerun of this file is the same run; the checkpoint interval
+    // asked for on the command line, so a resume keeps it.
     if let Some(run) = table.get_mut("run").and_then(|r| r.as_table_mut()) {
         run.insert("dt".into(), toml::Value::Float(info.dt_s));
+        if let Some(c) = checkpoint {
+            run.insert("checkpoint_every".into(), c.to_toml());
+        }
+    }
+    // The bond strengths actually used: a calibrated case runs again without calibrating.
+    if let Some(m) = table.get_mut("ice").and_then(|i| i.get_mut("material")).and_then(|m| m.as_table_mut()) {
+        m.insert("bond_normal_strength".into(), toml::Value::Float(info.bond_normal_strength_pa));
+        m.insert("bond_shear_strength".into(), toml::Value::Float(info.bond_shear_strength_pa));
+        m.remove("calibrate");
+    }
+    if let Some(c) = &info.calibration
+        && let Ok(toml::Value::Table(record)) = toml::Value::try_from(&c.record)
+        && let Some(toml::Value::Table(derived)) = table.get_mut("derived")
+    {
+        derived.insert("calibration".into(), toml::Value::Table(record));
     }
     if let Some(mesh) = table.get_mut("structure").and_then(|s| s.get_mut("mesh")).and_then(|m| m.as_table_mut())
         && let Some(toml::Value::String(f)) = mesh.get("file").cloned()
@@ -411,7 +464,7 @@ fn summarise(
         ice_concentration: None,
         lindqvist,
         full_scale,
-        units: "SI: m, kg, s, N, N·m, Pa; loads are the force and moment the ice exerts on the structure, moments about its reference point; times are tow time (0 at the start of the tow)",
+        units: "SI: m, kg, s, N, N·m, Pa; loads are the force and moment the ice exerts on the structure, moments about its reference point; times are tow time (0 at the start of the tow)".into(),
         warnings,
     })
 }

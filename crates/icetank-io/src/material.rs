@@ -1,0 +1,204 @@
+//! The bond parameters of a case: as the case gives them, or calibrated against the measured
+//! strengths in `[ice.material.calibrate]` by the virtual tests of
+//! [`icetank_core::calibration`] at the case's own resolution. A calibration takes minutes, so
+//! its result is cached on disk, keyed by everything it depends on.
+
+use crate::case::Case;
+use crate::error::IoError;
+use icetank_core::bonds::BondParameters;
+use icetank_core::calibration::{Specimen, Targets, calibrate};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Relative tolerance of a case's calibration (the issue's 3 %).
+pub const TOLERANCE: f64 = 0.03;
+const MAX_ITERATIONS: u32 = 8;
+/// Changes whenever the virtual tests change what they measure, so old cache entries are not used.
+const METHOD: &str = "calibration-v1";
+
+/// A calibration as stored in the cache and reported in the run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationRecord {
+    /// Everything the result depends on, spelled out; the cache file must match it.
+    pub key: String,
+    pub radius_m: f64,
+    pub layers: u32,
+    pub element_modulus_pa: f64,
+    pub bond_normal_strength_pa: f64,
+    pub bond_shear_strength_pa: f64,
+    /// What the virtual tests gave with the calibrated bonds, Pa.
+    pub flexural_pa: f64,
+    pub compressive_pa: Option<f64>,
+    /// Effective modulus from the bending slope, Pa (indicative: see docs/calibration.md).
+    pub modulus_pa: f64,
+    pub target_flexural_pa: Option<f64>,
+    pub target_compressive_pa: Option<f64>,
+    pub iterations: usize,
+    /// Wall time the calibration took when it ran, s.
+    pub wall_s: f64,
+}
+
+/// The bonds a case runs with, and where their strengths came from.
+pub struct ResolvedBonds {
+    pub bonds: BondParameters,
+    /// Set when the strengths were calibrated; `from_cache` tells whether this build ran it.
+    pub calibration: Option<(CalibrationRecord, PathBuf, bool)>,
+}
+
+/// Where calibrations are cached: `$ICETANK_CACHE_DIR`, else `$XDG_CACHE_HOME/icetank`, else
+/// `~/.cache/icetank`, else `.icetank-cache` in the working directory.
+pub fn cache_dir() -> PathBuf {
+    let var = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty()).map(PathBuf::from);
+    if let Some(d) = var("ICETANK_CACHE_DIR") {
+        return d;
+    }
+    if let Some(d) = var("XDG_CACHE_HOME") {
+        return d.join("icetank");
+    }
+    match var("HOME") {
+        Some(h) => h.join(".cache").join("icetank"),
+        None => PathBuf::from(".icetank-cache"),
+    }
+}
+
+/// The bond parameters written in the case, with the strengths still to be calibrated (if any)
+/// as their start values (62 kPa when none is given, paper Table 4).
+fn given(case: &Case) -> BondParameters {
+    let m = &case.ice.material;
+    let normal = m.bond_normal_strength.or(m.bond_shear_strength).unwrap_or(62e3);
+    BondParameters {
+        modulus: m.elastic_modulus,
+        poisson: m.poisson,
+        normal_strength: normal,
+        shear_strength: m.bond_shear_strength.unwrap_or(normal),
+        friction: m.bond_friction,
+        radius_multiplier: m.bond_radius_ratio,
+        damping_ratio: m.bond_damping,
+    }
+}
+
+fn specimen(case: &Case, radius: f64, layers: u32) -> Specimen {
+    Specimen { density: case.ice.density, ..Specimen::new(radius, layers) }
+}
+
+fn targets(case: &Case) -> Option<Targets> {
+    let t = case.ice.material.calibrate?;
+    Some(Targets { flexural: t.flexural_strength, compressive: t.compressive_strength, modulus: None })
+}
+
+fn key(start: &BondParameters, s: &Specimen, t: &Targets) -> String {
+    format!(
+        "{METHOD} radius={:?} layers={} span_ratio={:?} width_ratio={:?} speed={:?} density={:?} \
+         modulus={:?} poisson={:?} friction={:?} radius_multiplier={:?} damping={:?} \
+         start_normal={:?} start_shear={:?} flexural={:?} compressive={:?} tolerance={TOLERANCE:?}",
+        s.radius,
+        s.layers,
+        s.span_ratio,
+        s.width_ratio,
+        s.speed,
+        s.density,
+        start.modulus,
+        start.poisson,
+        start.friction,
+        start.radius_multiplier,
+        start.damping_ratio,
+        start.normal_strength,
+        start.shear_strength,
+        t.flexural,
+        t.compressive,
+    )
+}
+
+/// FNV-1a: a stable 64-bit name for a cache key (std's hasher may change between releases; the
+/// file holds the whole key, so a collision is detected, not trusted).
+pub(crate) fn fnv1a(text: &str) -> u64 {
+    text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+}
+
+fn cache_file(key: &str) -> PathBuf {
+    cache_dir().join(format!("calibration-{:016x}.toml", fnv1a(key)))
+}
+
+fn read_cached(path: &Path, key: &str) -> Option<CalibrationRecord> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let record: CalibrationRecord = toml::from_str(&text).ok()?;
+    (record.key == key).then_some(record)
+}
+
+/// The cache file a build of this case would have to create by calibrating (None when the case
+/// gives its bond strengths or the calibration is cached): lets a caller say it will take a while.
+pub fn pending_calibration(case: &Case, radius: f64, layers: u32) -> Option<PathBuf> {
+    let t = targets(case)?;
+    let k = key(&given(case), &specimen(case, radius, layers), &t);
+    let path = cache_file(&k);
+    read_cached(&path, &k).is_none().then_some(path)
+}
+
+/// The bond parameters of a case at element radius `radius` and `layers` layers: as given, or
+/// calibrated (from the cache when it holds this calibration).
+pub fn resolve_bonds(case: &Case, radius: f64, layers: u32) -> Result<ResolvedBonds, IoError> {
+    let start = given(case);
+    let Some(t) = targets(case) else {
+        return Ok(ResolvedBonds { bonds: start, calibration: None });
+    };
+    let s = specimen(case, radius, layers);
+    let k = key(&start, &s, &t);
+    let path = cache_file(&k);
+    if let Some(r) = read_cached(&path, &k) {
+        let bonds = BondParameters {
+            normal_strength: r.bond_normal_strength_pa,
+            shear_strength: r.bond_shear_strength_pa,
+            modulus: r.element_modulus_pa,
+            ..start
+        };
+        return Ok(ResolvedBonds { bonds, calibration: Some((r, path, true)) });
+    }
+    let started = std::time::Instant::now();
+    let c = calibrate(start, &s, &t, TOLERANCE, MAX_ITERATIONS)
+        .map_err(|e| IoError::Other(format!("the calibration of the ice material failed: {e}")))?;
+    let record = CalibrationRecord {
+        key: k,
+        radius_m: radius,
+        layers,
+        element_modulus_pa: c.bonds.modulus,
+        bond_normal_strength_pa: c.bonds.normal_strength,
+        bond_shear_strength_pa: c.bonds.shear_strength,
+        flexural_pa: c.bending.strength,
+        compressive_pa: c.compression.map(|r| r.strength),
+        modulus_pa: c.bending.modulus,
+        target_flexural_pa: t.flexural,
+        target_compressive_pa: t.compressive,
+        iterations: c.iterations.len(),
+        wall_s: started.elapsed().as_secs_f64(),
+    };
+    if !c.converged {
+        return Err(IoError::Other(format!(
+            "ice.material.calibrate: the virtual tests did not reach the targets within {:.0} % in {} \
+             iterations (σ_f = {:.0} Pa, σ_c = {:?} Pa with σ_b^n = {:.0} Pa, σ_b^s = {:.0} Pa); give the bond \
+             strengths directly, or check that the targets suit this resolution ({layers} layers)",
+            100.0 * TOLERANCE,
+            record.iterations,
+            record.flexural_pa,
+            record.compressive_pa.map(|v| v.round()),
+            record.bond_normal_strength_pa,
+            record.bond_shear_strength_pa,
+        )));
+    }
+    store(&path, &record)?;
+    let bonds =
+        BondParameters { normal_strength: c.bonds.normal_strength, shear_strength: c.bonds.shear_strength, ..start };
+    Ok(ResolvedBonds { bonds, calibration: Some((record, path, false)) })
+}
+
+/// Writes a cache entry atomically (runs of a sweep may calibrate side by side).
+fn store(path: &Path, record: &CalibrationRecord) -> Result<(), IoError> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| IoError::file(dir, e))?;
+    let text = toml::to_string(record).map_err(|e| IoError::Other(format!("cannot encode the calibration: {e}")))?;
+    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+    std::fs::write(&tmp, text).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        IoError::file(&tmp, e)
+    })?;
+    std::fs::rename(&tmp, path).map_err(|e| IoError::file(path, e))
+}
