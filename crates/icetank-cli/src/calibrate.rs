@@ -114,9 +114,10 @@ pub struct CalibrateArgs {
     /// Ice thickness, m.
     #[arg(long)]
     thickness: f64,
-    /// Layers through the thickness (or --radius).
+    /// Layers through the thickness (or --radius); a list (3,4,5) or range (3-8) runs a
+    /// resolution study.
     #[arg(long)]
-    layers: Option<u32>,
+    layers: Option<String>,
     /// Element radius, m (or --layers).
     #[arg(long)]
     radius: Option<f64>,
@@ -153,37 +154,105 @@ pub struct CalibrateArgs {
     /// Relative tolerance of the calibration.
     #[arg(long, default_value_t = 0.03)]
     tolerance: f64,
+    /// Resolution study: write the strengths and moduli against the layers to this PNG (the
+    /// targets, if given, drawn as the measured values).
+    #[arg(long)]
+    plot: Option<PathBuf>,
     #[arg(long)]
     threads: Option<usize>,
     #[arg(long)]
     json: bool,
 }
 
-pub fn cmd_calibrate(a: CalibrateArgs) -> CliResult<()> {
-    use icetank_core::bonds::BondParameters;
-    use icetank_core::calibration::{Specimen, Targets, calibrate, evaluate};
-    use icetank_core::lattice::{layers_for_radius, radius_for_layers};
-    crate::set_threads(a.threads);
-    let positive = |name: &str, v: f64| {
-        if v.is_finite() && v > 0.0 {
-            Ok(())
-        } else {
-            Err(Failure::Input(format!("--{name} {v}: must be a positive number (SI units)")))
+/// `4`, `3,4,6` or `3-8`.
+fn parse_layers(s: &str) -> Result<Vec<u32>, Failure> {
+    let bad = || Failure::Input(format!("--layers {s}: give a number of layers (1–20), a list 3,4,5 or a range 3-8"));
+    let mut out = Vec::new();
+    for part in s.split(',') {
+        let part = part.trim();
+        let (a, b) = match part.split_once('-') {
+            Some((a, b)) => (a.trim().parse::<u32>().map_err(|_| bad())?, b.trim().parse::<u32>().map_err(|_| bad())?),
+            None => {
+                let n = part.parse::<u32>().map_err(|_| bad())?;
+                (n, n)
+            }
+        };
+        if a > b || a < 1 || b > 20 {
+            return Err(bad());
         }
-    };
+        out.extend(a..=b);
+    }
+    out.dedup();
+    if out.is_empty() { Err(bad()) } else { Ok(out) }
+}
+
+pub fn cmd_calibrate(a: CalibrateArgs) -> CliResult<()> {
+    use icetank_core::lattice::layers_for_radius;
+    crate::set_threads(a.threads);
     positive("thickness", a.thickness)?;
     positive("element-modulus", a.element_modulus)?;
     positive("bond-strength", a.bond_strength)?;
     positive("speed", a.speed)?;
-    let (radius, layers) = match (a.layers, a.radius) {
-        (Some(n), None) if (1..=20).contains(&n) => (radius_for_layers(a.thickness, n), n),
-        (None, Some(r)) if r > 0.0 && r <= a.thickness / 2.0 => (r, layers_for_radius(a.thickness, r)),
+    for (name, v) in [("flexural", a.flexural), ("compressive", a.compressive), ("modulus", a.modulus)] {
+        if let Some(v) = v {
+            positive(name, v)?;
+        }
+    }
+    if !a.evaluate && a.flexural.is_none() && a.compressive.is_none() {
+        return Err(Failure::Input(
+            "give --flexural and/or --compressive (Pa) to calibrate, or --evaluate to run the tests once".into(),
+        ));
+    }
+    let layers = match (&a.layers, a.radius) {
+        (Some(l), None) => parse_layers(l)?,
+        (None, Some(r)) if r > 0.0 && r <= a.thickness / 2.0 => vec![layers_for_radius(a.thickness, r)],
         _ => {
             return Err(Failure::Input(
-                "give --layers (1–20) or --radius (m, at most half the thickness), not both".into(),
+                "give --layers (1–20, a list or a range) or --radius (m, at most half the thickness), not both".into(),
             ));
         }
     };
+    if layers.len() == 1 {
+        let radius = a.radius.unwrap_or_else(|| icetank_core::lattice::radius_for_layers(a.thickness, layers[0]));
+        let r = run_tests(&a, radius, layers[0])?;
+        if a.json {
+            println!("{}", serde_json::to_string_pretty(&r.json()).map_err(|e| Failure::Run(e.to_string()))?);
+        } else {
+            r.print(&a);
+        }
+        return if r.converged {
+            Ok(())
+        } else {
+            Err(Failure::Run("the calibration did not converge; see the values above".into()))
+        };
+    }
+    study(&a, &layers)
+}
+
+fn positive(name: &str, v: f64) -> CliResult<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Failure::Input(format!("--{name} {v}: must be a positive number (SI units)")))
+    }
+}
+
+/// The virtual tests at one resolution: evaluated once or calibrated.
+struct Outcome {
+    radius: f64,
+    layers: u32,
+    thickness: f64,
+    bonds: icetank_core::bonds::BondParameters,
+    bending: icetank_core::calibration::TestResult,
+    compression: Option<icetank_core::calibration::TestResult>,
+    iterations: usize,
+    converged: bool,
+    wall_s: f64,
+}
+
+fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> {
+    use icetank_core::bonds::BondParameters;
+    use icetank_core::calibration::{Specimen, Targets, calibrate, evaluate};
     let specimen = Specimen { speed: a.speed, density: a.density, ..Specimen::new(radius, layers) };
     let start = BondParameters {
         modulus: a.modulus.unwrap_or(a.element_modulus),
@@ -200,66 +269,156 @@ pub fn cmd_calibrate(a: CalibrateArgs) -> CliResult<()> {
         let it = evaluate(start, &specimen, true).map_err(|e| Failure::Run(e.to_string()))?;
         (it.bonds, it.bending, it.compression, 1, true)
     } else {
-        if a.flexural.is_none() && a.compressive.is_none() {
-            return Err(Failure::Input(
-                "give --flexural and/or --compressive (Pa) to calibrate, or --evaluate to run the tests once".into(),
-            ));
-        }
-        for (name, v) in [("flexural", a.flexural), ("compressive", a.compressive), ("modulus", a.modulus)] {
-            if let Some(v) = v {
-                positive(name, v)?;
-            }
-        }
         let t = Targets { flexural: a.flexural, compressive: a.compressive, modulus: a.modulus };
         let c = calibrate(start, &specimen, &t, a.tolerance, 8).map_err(|e| Failure::Run(e.to_string()))?;
         (c.bonds, c.bending, c.compression, c.iterations.len(), c.converged)
     };
-    let wall = started.elapsed().as_secs_f64();
+    Ok(Outcome {
+        radius,
+        layers,
+        thickness: specimen.thickness(),
+        bonds,
+        bending,
+        compression,
+        iterations,
+        converged,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+impl Outcome {
+    fn json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "flexural_pa": self.bending.strength,
+            "compressive_pa": self.compression.map(|c| c.strength),
+            "modulus_pa": self.bending.modulus,
+            "compression_modulus_pa": self.compression.map(|c| c.modulus),
+            "bond_normal_strength_pa": self.bonds.normal_strength,
+            "bond_shear_strength_pa": self.bonds.shear_strength,
+            "element_modulus_pa": self.bonds.modulus,
+            "iterations": self.iterations,
+            "converged": self.converged,
+            "radius_m": self.radius,
+            "layers": self.layers,
+            "elements_bending": self.bending.elements,
+            "elements_compression": self.compression.map(|c| c.elements),
+            "wall_s": self.wall_s,
+        })
+    }
+
+    fn print(&self, a: &CalibrateArgs) {
+        println!(
+            "virtual tests at R = {:.4} m, {} layers (h = {:.4} m), tool speed {} m/s:",
+            self.radius, self.layers, self.thickness, a.speed
+        );
+        println!(
+            "  three-point bending ({} elements): σ_f = {:.0} Pa, E = {:.3e} Pa",
+            self.bending.elements, self.bending.strength, self.bending.modulus
+        );
+        if let Some(c) = self.compression {
+            println!(
+                "  uniaxial compression ({} elements): σ_c = {:.0} Pa, E = {:.3e} Pa",
+                c.elements, c.strength, c.modulus
+            );
+        }
+        if !a.evaluate {
+            println!(
+                "  {} after {} iteration(s) in {}",
+                if self.converged { "converged" } else { "NOT converged" },
+                self.iterations,
+                crate::human_duration(self.wall_s)
+            );
+        }
+        println!(
+            "\n# paste into [ice.material] (calibrated at {} layers; strength depends on resolution)",
+            self.layers
+        );
+        println!("elastic_modulus = {:.4e}", self.bonds.modulus);
+        println!("bond_normal_strength = {:.4e}", self.bonds.normal_strength);
+        println!("bond_shear_strength = {:.4e}", self.bonds.shear_strength);
+        println!("bond_friction = {}", self.bonds.friction);
+    }
+}
+
+/// The same material at several resolutions: a table (Markdown, or JSON) and optionally a plot.
+fn study(a: &CalibrateArgs, layers: &[u32]) -> CliResult<()> {
+    let mut rows = Vec::new();
+    for &n in layers {
+        let radius = icetank_core::lattice::radius_for_layers(a.thickness, n);
+        if !a.json {
+            eprintln!("{n} layers (R = {radius:.4} m) …");
+        }
+        rows.push(run_tests(a, radius, n)?);
+    }
+    if let Some(path) = &a.plot {
+        let points: Vec<_> = rows
+            .iter()
+            .map(|r| icetank_io::plots::ResolutionPoint {
+                layers: r.layers,
+                flexural_pa: r.bending.strength,
+                compressive_pa: r.compression.map(|c| c.strength),
+                bending_modulus_pa: r.bending.modulus,
+                compression_modulus_pa: r.compression.map(|c| c.modulus),
+            })
+            .collect();
+        let mut measured = Vec::new();
+        if let Some(f) = a.flexural {
+            measured.push(("σ_f measured", f));
+        }
+        if let Some(c) = a.compressive {
+            measured.push(("σ_c measured", c));
+        }
+        let what = if a.evaluate {
+            format!("E_p = {} MPa, σ_b = {} kPa", a.element_modulus / 1e6, a.bond_strength / 1e3)
+        } else {
+            "calibrated at each resolution".to_string()
+        };
+        let title = format!("Virtual tests, h = {} m: {what}", a.thickness);
+        icetank_io::plots::plot_resolution(path, &points, &measured, &title)?;
+    }
     if a.json {
-        let v = serde_json::json!({
-            "flexural_pa": bending.strength,
-            "compressive_pa": compression.map(|c| c.strength),
-            "modulus_pa": bending.modulus,
-            "compression_modulus_pa": compression.map(|c| c.modulus),
-            "bond_normal_strength_pa": bonds.normal_strength,
-            "bond_shear_strength_pa": bonds.shear_strength,
-            "element_modulus_pa": bonds.modulus,
-            "iterations": iterations,
-            "converged": converged,
-            "radius_m": radius,
-            "layers": layers,
-            "elements_bending": bending.elements,
-            "wall_s": wall,
-        });
+        let v: Vec<serde_json::Value> = rows.iter().map(Outcome::json).collect();
         println!("{}", serde_json::to_string_pretty(&v).map_err(|e| Failure::Run(e.to_string()))?);
-        return Ok(());
-    }
-    println!(
-        "virtual tests at R = {radius:.4} m, {layers} layers (h = {:.4} m), tool speed {} m/s:",
-        specimen.thickness(),
-        a.speed
-    );
-    println!(
-        "  three-point bending ({} elements): σ_f = {:.0} Pa, E = {:.3e} Pa",
-        bending.elements, bending.strength, bending.modulus
-    );
-    if let Some(c) = compression {
+    } else {
         println!(
-            "  uniaxial compression ({} elements): σ_c = {:.0} Pa, E = {:.3e} Pa",
-            c.elements, c.strength, c.modulus
+            "| layers | R (mm) | elements (bending) | σ_b^n (kPa) | σ_b^s (kPa) | σ_f (kPa) | σ_c (kPa) | E bending (MPa) | E compression (MPa) | wall |"
         );
+        println!("|---|---|---|---|---|---|---|---|---|---|");
+        for r in &rows {
+            let opt = |v: Option<f64>, k: f64| v.map_or("–".to_string(), |v| format!("{:.1}", v / k));
+            println!(
+                "| {} | {:.2} | {} | {:.1} | {:.1} | {:.1} | {} | {:.2} | {} | {} |",
+                r.layers,
+                r.radius * 1e3,
+                r.bending.elements,
+                r.bonds.normal_strength / 1e3,
+                r.bonds.shear_strength / 1e3,
+                r.bending.strength / 1e3,
+                opt(r.compression.map(|c| c.strength), 1e3),
+                r.bending.modulus / 1e6,
+                r.compression.map_or("–".to_string(), |c| format!("{:.2}", c.modulus / 1e6)),
+                crate::human_duration(r.wall_s)
+            );
+        }
     }
-    if !a.evaluate {
-        println!(
-            "  {} after {iterations} iteration(s) in {}",
-            if converged { "converged" } else { "NOT converged" },
-            crate::human_duration(wall)
-        );
+    if rows.iter().all(|r| r.converged) {
+        Ok(())
+    } else {
+        Err(Failure::Run("a calibration did not converge; see the table".into()))
     }
-    println!("\n# paste into [ice.material] (calibrated at {layers} layers; strength depends on resolution)");
-    println!("elastic_modulus = {:.4e}", bonds.modulus);
-    println!("bond_normal_strength = {:.4e}", bonds.normal_strength);
-    println!("bond_shear_strength = {:.4e}", bonds.shear_strength);
-    println!("bond_friction = {}", bonds.friction);
-    if converged { Ok(()) } else { Err(Failure::Run("the calibration did not converge; see the values above".into())) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_layers;
+
+    #[test]
+    fn layers_are_a_number_a_list_or_a_range() {
+        assert_eq!(parse_layers("4").ok(), Some(vec![4]));
+        assert_eq!(parse_layers("3-8").ok(), Some(vec![3, 4, 5, 6, 7, 8]));
+        assert_eq!(parse_layers("3, 5-6").ok(), Some(vec![3, 5, 6]));
+        for bad in ["0", "5-3", "x", "", "3-21", "4,"] {
+            assert!(parse_layers(bad).is_err(), "{bad}");
+        }
+    }
 }

@@ -308,3 +308,103 @@ pub fn plot_sweep(
         .map_err(&e)?;
     root.present().map_err(&e)
 }
+
+/// One resolution of a calibration study: what the virtual tests gave at `layers` layers.
+pub struct ResolutionPoint {
+    pub layers: u32,
+    pub flexural_pa: f64,
+    pub compressive_pa: Option<f64>,
+    pub bending_modulus_pa: f64,
+    pub compression_modulus_pa: Option<f64>,
+}
+
+/// The resolution study: strengths (top) and effective moduli (bottom) against the layers
+/// through the thickness, with the measured values of the model ice as dashed lines.
+pub fn plot_resolution(
+    path: &Path,
+    points: &[ResolutionPoint],
+    measured: &[(&str, f64)],
+    title: &str,
+) -> Result<(), IoError> {
+    fonts();
+    let e = err(path);
+    let root = BitMapBackend::new(path, (1000, 900)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let root = root.titled(title, ("sans-serif", 24)).map_err(&e)?;
+    let (top, bottom) = root.split_vertically(450);
+    let (lo, hi) = points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.layers as f64), b.max(p.layers as f64)));
+    let (x0, x1) = if lo.is_finite() { (lo - 0.3, hi + 0.3) } else { (0.0, 1.0) };
+    type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
+    let panel = |area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+                 y_desc: &str,
+                 series: Vec<Series>,
+                 lines: &[(&str, f64)]|
+     -> Result<(), IoError> {
+        let (y0, y1) =
+            range(series.iter().flat_map(|s| s.2.iter().map(|p| p.1)).chain(lines.iter().map(|l| l.1)).chain([0.0]));
+        let mut chart = ChartBuilder::on(area)
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(80)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(&e)?;
+        chart
+            .configure_mesh()
+            .x_desc("layers through the thickness")
+            .y_desc(y_desc)
+            .label_style(("sans-serif", 16))
+            .draw()
+            .map_err(&e)?;
+        for (name, color, pts) in series {
+            chart
+                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+                .map_err(&e)?
+                .label(name.to_string())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 5, color.filled()))).map_err(&e)?;
+        }
+        for (k, (name, v)) in lines.iter().enumerate() {
+            let color = Palette99::pick(k + 3).to_rgba();
+            let dash = DashedLineSeries::new(vec![(x0, *v), (x1, *v)], 10, 6, color.stroke_width(2));
+            chart
+                .draw_series(dash)
+                .map_err(&e)?
+                .label(name.to_string())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 15))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(&e)?;
+        Ok(())
+    };
+    let kpa = |v: f64| v / 1e3;
+    let mpa = |v: f64| v / 1e6;
+    let mut strengths: Vec<Series> =
+        vec![("σ_f, three-point bending", RED, points.iter().map(|p| (p.layers as f64, kpa(p.flexural_pa))).collect())];
+    let sc: Vec<(f64, f64)> =
+        points.iter().filter_map(|p| p.compressive_pa.map(|c| (p.layers as f64, kpa(c)))).collect();
+    if !sc.is_empty() {
+        strengths.push(("σ_c, uniaxial compression", BLUE, sc));
+    }
+    let lines: Vec<(&str, f64)> = measured.iter().map(|&(n, v)| (n, kpa(v))).collect();
+    panel(&top, "strength (kPa)", strengths, &lines)?;
+    let mut moduli: Vec<Series> = vec![(
+        "E from the bending slope",
+        RED,
+        points.iter().map(|p| (p.layers as f64, mpa(p.bending_modulus_pa))).collect(),
+    )];
+    let ec: Vec<(f64, f64)> =
+        points.iter().filter_map(|p| p.compression_modulus_pa.map(|c| (p.layers as f64, mpa(c)))).collect();
+    if !ec.is_empty() {
+        moduli.push(("E from the compression slope", BLUE, ec));
+    }
+    panel(&bottom, "effective modulus (MPa)", moduli, &[])?;
+    root.present().map_err(&e)
+}
