@@ -330,6 +330,7 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
         v["preset"] = serde_json::json!(lc.preset);
         v["estimated_run_s"] = serde_json::json!(estimate);
         v["threads"] = serde_json::json!(rayon::current_num_threads());
+        v["full_scale"] = serde_json::json!(icetank_io::report::full_scale_inputs(&lc.case));
         println!("{}", serde_json::to_string_pretty(&v).map_err(|e| Failure::Run(e.to_string()))?);
         return Ok(());
     }
@@ -378,10 +379,35 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
     }
     println!("  memory        about {:.0} MB", i.memory_bytes as f64 / 1e6);
     println!("  run time      about {} on {} thread(s)", human_duration(estimate), rayon::current_num_threads());
+    if let Some(rows) = icetank_io::report::full_scale_inputs(&lc.case) {
+        println!(
+            "  full scale    λ = {} (Froude–Cauchy: lengths and stresses × λ, speeds and times × √λ)",
+            lc.case.scale.unwrap_or(1.0)
+        );
+        for r in rows {
+            println!(
+                "    {:<32} {:>10} {:<3} model → {:>10} {} full",
+                r.name,
+                sig(r.model),
+                r.unit,
+                sig(r.full),
+                r.unit
+            );
+        }
+    }
     for w in &i.warnings {
         println!("  warning: {w}");
     }
     Ok(())
+}
+
+/// Four significant digits, without exponent for everyday magnitudes.
+fn sig(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let mag = v.abs().log10().floor() as i32;
+    if (-3..7).contains(&mag) { format!("{:.*}", (3 - mag).max(0) as usize, v) } else { format!("{v:.3e}") }
 }
 
 fn parse_window(s: &str) -> CliResult<[f64; 2]> {

@@ -382,6 +382,15 @@ fn lindqvist_from_flags_matches_the_worked_example() {
     let out = icetank(&["lindqvist", "cases/wass/level-h030.toml", "--json"]);
     let w: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(w["r_ice_n"], v["r_ice_n"]);
+    // The case's inputs at full scale (λ = 30): 0.9 m ice, σ_f 600 kPa, 2 knots.
+    let out = icetank(&["check", "cases/wass/level-h030.toml", "--preset", "smoke", "--json"]);
+    let c: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let full = |name: &str| {
+        c["full_scale"].as_array().unwrap().iter().find(|r| r["name"] == name).unwrap()["full"].as_f64().unwrap()
+    };
+    assert!((full("ice thickness") - 0.9).abs() < 1e-12);
+    assert!((full("flexural strength") - 600e3).abs() < 1e-6);
+    assert!((full("tow speed") / 0.514_444 - 2.0).abs() < 0.002, "2 knots");
 }
 
 #[test]

@@ -184,3 +184,51 @@ pub fn lindqvist_for_case(c: &Case) -> Result<LindqvistReport, String> {
     };
     Ok(LindqvistReport { inputs, result: lindqvist(&inputs), modulus_source: source })
 }
+
+/// One case input at model and full scale.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ScaledInput {
+    pub name: String,
+    pub model: f64,
+    pub full: f64,
+    pub unit: String,
+}
+
+/// The case's inputs at full scale (Froude–Cauchy at the case's λ; None without `scale`):
+/// what the model test stands for.
+pub fn full_scale_inputs(c: &crate::case::Case) -> Option<Vec<ScaledInput>> {
+    use icetank_core::analysis::scaling::{Quantity, to_full};
+    let lambda = c.scale?;
+    let mut rows = Vec::new();
+    let mut push = |name: &str, model: f64, q: Quantity, unit: &str| {
+        rows.push(ScaledInput { name: name.into(), model, full: to_full(model, q, lambda), unit: unit.into() })
+    };
+    push("ice thickness", c.ice.thickness, Quantity::Length, "m");
+    push("tow speed", c.structure.speed, Quantity::Velocity, "m/s");
+    let m = &c.ice.measured;
+    let targets = c.ice.material.calibrate;
+    if let Some(f) = m.flexural_strength.or(targets.and_then(|t| t.flexural_strength)) {
+        push("flexural strength", f, Quantity::Stress, "Pa");
+    }
+    if let Some(s) = m.compressive_strength.or(targets.and_then(|t| t.compressive_strength)) {
+        push("compressive strength", s, Quantity::Stress, "Pa");
+    }
+    match m.modulus {
+        Some(e) => push("ice modulus (measured)", e, Quantity::Stress, "Pa"),
+        None => push("element modulus E_p", c.ice.material.elastic_modulus, Quantity::Stress, "Pa"),
+    }
+    let s = &c.structure;
+    if let Some(cy) = &s.cylinder {
+        push("cylinder diameter", cy.diameter, Quantity::Length, "m");
+    }
+    if let Some(p) = &s.plate {
+        push("plate width", p.width, Quantity::Length, "m");
+    }
+    if let Some(w) = &s.wass_bow {
+        push("bow length", w.length, Quantity::Length, "m");
+        push("breadth (back)", w.breadth_back, Quantity::Length, "m");
+        push("draft", w.draft, Quantity::Length, "m");
+    }
+    push("tow duration", c.run.duration, Quantity::Time, "s");
+    Some(rows)
+}
