@@ -22,11 +22,12 @@ pub struct BenchArgs {
     json: bool,
 }
 
-fn peak_rss_bytes() -> u64 {
+/// A memory figure of this process from /proc/self/status (`VmHWM` peak, `VmRSS` now), bytes.
+fn status_bytes(field: &str) -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|s| {
-            s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+            s.lines().find(|l| l.starts_with(field)).and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
         })
         .map(|kb| kb * 1024)
         .unwrap_or(0)
@@ -34,6 +35,9 @@ fn peak_rss_bytes() -> u64 {
 
 pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
     let threads = set_threads(a.threads);
+    // The process before the problem exists (binary, thread pool): what the elements add is
+    // the peak above it.
+    let baseline = status_bytes("VmRSS:");
     let (nx, ny) = cells_for(a.particles);
     let mut w = standard_problem(nx, ny);
     let n = w.particles.len();
@@ -44,7 +48,8 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
     w.run_steps(a.steps).map_err(|e| Failure::Run(e.to_string()))?;
     let wall = t.elapsed().as_secs_f64();
     let rate = n as f64 * a.steps as f64 / wall;
-    let rss = peak_rss_bytes();
+    let rss = status_bytes("VmHWM:");
+    let per_element = rss.saturating_sub(baseline) as f64 / n as f64;
     let tm = w.timings;
     let phases = [
         ("neighbours", tm.neighbours),
@@ -69,7 +74,9 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
             "warmup_steps": a.warmup,
             "wall_s": wall,
             "peak_rss_bytes": rss,
-            "bytes_per_element": rss as f64 / n as f64,
+            "baseline_rss_bytes": baseline,
+            "bytes_per_element": per_element,
+            "peak_rss_per_element": rss as f64 / n as f64,
             "broken_bonds_after_warmup": broken_warm,
             "broken_bonds": w.broken,
             "ns_per_bond_step": tm.bonds.as_secs_f64() * 1e9 / (a.steps as f64 * w.bonds.len() as f64),
@@ -81,7 +88,13 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
     println!("standard problem: {n} elements ({nx} × {ny} cells × 10), {} bonds, {threads} thread(s)", w.bonds.len());
     println!("{} steps after {} warm-up steps in {wall:.2} s: {rate:.4e} particle-steps/s", a.steps, a.warmup);
     println!("broken bonds: {broken_warm} after warm-up, {} at the end", w.broken);
-    println!("peak memory {:.1} MB ({:.0} bytes per element)", rss as f64 / 1e6, rss as f64 / n as f64);
+    println!(
+        "peak memory {:.1} MB: {:.0} bytes per element above the {:.1} MB of the bare process ({:.0} B/element in all)",
+        rss as f64 / 1e6,
+        per_element,
+        baseline as f64 / 1e6,
+        rss as f64 / n as f64
+    );
     println!("{:<12} {:>9} {:>7}", "phase", "s", "share");
     for (name, d) in phases {
         println!("{name:<12} {:>9.3} {:>6.1}%", d.as_secs_f64(), 100.0 * d.as_secs_f64() / total.max(1e-12));
