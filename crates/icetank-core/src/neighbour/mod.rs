@@ -76,15 +76,18 @@ impl CellGrid {
         [c(q.x, self.dims[0]), c(q.y, self.dims[1]), c(q.z, self.dims[2])]
     }
 
+    /// Linear cell index, z fastest: the cells through the thickness of a sheet are neighbours
+    /// in memory, so after a locality reorder an element's bonds to the layers above and below
+    /// point a few slots away instead of a whole layer (N/layers) away.
     #[inline]
     pub fn cell_of(&self, p: Vec3) -> usize {
         let [x, y, z] = self.coords_of(p);
-        x + self.dims[0] * (y + self.dims[1] * z)
+        z + self.dims[2] * (y + self.dims[1] * x)
     }
 
     #[inline]
     pub fn cell(&self, x: usize, y: usize, z: usize) -> &[u32] {
-        let c = x + self.dims[0] * (y + self.dims[1] * z);
+        let c = z + self.dims[2] * (y + self.dims[1] * x);
         &self.cell_particles[self.cell_start[c] as usize..self.cell_start[c + 1] as usize]
     }
 
