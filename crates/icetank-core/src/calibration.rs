@@ -335,4 +335,15 @@ mod tests {
         assert!((c.bending.strength / 30e3 - 1.0).abs() <= 0.03);
         assert!(c.iterations.len() <= 4);
     }
+
+    #[test]
+    fn calibration_hits_a_compressive_target_alone_with_equal_bond_strengths() {
+        let s = small();
+        let t = Targets { flexural: None, compressive: Some(40e3), modulus: None };
+        let c = calibrate(bonds(60e3), &s, &t, 0.03, 6).unwrap();
+        let sigma_c = c.compression.unwrap().strength;
+        assert!(c.converged && (sigma_c / 40e3 - 1.0).abs() <= 0.03, "σ_c {sigma_c}");
+        assert_eq!(c.bonds.normal_strength, c.bonds.shear_strength);
+        assert!(c.iterations.len() <= 4);
+    }
 }

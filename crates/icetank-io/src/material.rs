@@ -202,3 +202,66 @@ fn store(path: &Path, record: &CalibrationRecord) -> Result<(), IoError> {
     })?;
     std::fs::rename(&tmp, path).map_err(|e| IoError::file(path, e))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn inputs() -> (BondParameters, Specimen, Targets) {
+        let bonds = BondParameters {
+            modulus: 7.5e6,
+            poisson: 0.3,
+            normal_strength: 62e3,
+            shear_strength: 62e3,
+            friction: 0.2,
+            radius_multiplier: 1.0,
+            damping_ratio: 0.05,
+        };
+        let s = Specimen { density: 902.0, ..Specimen::new(0.005, 4) };
+        (bonds, s, Targets { flexural: Some(33.4e3), compressive: None, modulus: None })
+    }
+
+    /// Every input of the calibration is part of its cache key; a cache file holding another
+    /// key is not used, even under the same name.
+    #[test]
+    fn the_cache_key_covers_every_input_and_is_checked_on_read() {
+        let (b, s, t) = inputs();
+        let k = key(&b, &s, &t);
+        let changed = [
+            key(&BondParameters { modulus: 7.6e6, ..b }, &s, &t),
+            key(&BondParameters { friction: 0.3, ..b }, &s, &t),
+            key(&BondParameters { damping_ratio: 0.1, ..b }, &s, &t),
+            key(&b, &Specimen { layers: 5, ..s }, &t),
+            key(&b, &Specimen { radius: 0.0051, ..s }, &t),
+            key(&b, &Specimen { density: 920.0, ..s }, &t),
+            key(&b, &s, &Targets { flexural: Some(33.5e3), ..t }),
+            key(&b, &s, &Targets { compressive: Some(55e3), ..t }),
+        ];
+        for c in &changed {
+            assert_ne!(c, &k);
+            assert_ne!(fnv1a(c), fnv1a(&k));
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("entry.toml");
+        let record = CalibrationRecord {
+            key: k.clone(),
+            radius_m: s.radius,
+            layers: s.layers,
+            element_modulus_pa: b.modulus,
+            bond_normal_strength_pa: 14e3,
+            bond_shear_strength_pa: 14e3,
+            flexural_pa: 33.5e3,
+            compressive_pa: None,
+            modulus_pa: 4e6,
+            target_flexural_pa: Some(33.4e3),
+            target_compressive_pa: None,
+            iterations: 3,
+            wall_s: 1.0,
+        };
+        store(&path, &record).unwrap();
+        assert_eq!(read_cached(&path, &k), Some(record));
+        assert_eq!(read_cached(&path, &changed[0]), None);
+        std::fs::write(&path, "not toml [").unwrap();
+        assert_eq!(read_cached(&path, &k), None, "a damaged entry is recalibrated, not trusted");
+    }
+}
