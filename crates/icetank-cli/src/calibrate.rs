@@ -348,7 +348,17 @@ fn study(a: &CalibrateArgs, layers: &[u32]) -> CliResult<()> {
         if !a.json {
             eprintln!("{n} layers (R = {radius:.4} m) …");
         }
-        rows.push(run_tests(a, radius, n)?);
+        let r = run_tests(a, radius, n)?;
+        if !a.json {
+            eprintln!(
+                "  σ_f = {:.1} kPa, σ_c = {} kPa, E = {:.2} MPa (bending) in {}",
+                r.bending.strength / 1e3,
+                r.compression.map_or("–".to_string(), |c| format!("{:.1}", c.strength / 1e3)),
+                r.bending.modulus / 1e6,
+                crate::human_duration(r.wall_s)
+            );
+        }
+        rows.push(r);
     }
     if let Some(path) = &a.plot {
         let points: Vec<_> = rows

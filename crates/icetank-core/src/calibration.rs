@@ -53,20 +53,33 @@ fn world_for(bonds: BondParameters) -> World {
     World::new(params, bonds, material)
 }
 
-/// Runs the loading until bonds have broken and the tool force has dropped well below its peak; returns the history
-/// of (tool displacement, force on the tool along the loading direction).
+/// Runs the loading until the specimen has failed; returns the history of (tool displacement,
+/// force on the tool along the loading direction). Failed: bonds have broken and the force has
+/// stayed below 40 % of its peak while the tool moved a further quarter of its travel at the
+/// peak. (A momentary dip — a bond breaking under the tool, ringing — is not a failure: the
+/// loading to the peak lasts many periods of the specimen, so a quarter of it outlasts them.)
 fn load_until_failure(w: &mut World, axis: Vec3, max_travel: Real) -> Result<Vec<(Real, Real)>, EngineError> {
     let mut history = Vec::new();
-    let mut peak: Real = 0.0;
+    let mut peak: (Real, Real) = (0.0, 0.0);
+    let mut low_since: Option<Real> = None;
     let start = w.structures[0].position;
     loop {
         w.run_steps(10)?;
         let travel = (w.structures[0].position - start).dot(axis);
         let f = -w.structures[0].load.force.dot(axis);
         history.push((travel, f));
-        peak = peak.max(f);
-        // Failed: bonds have broken and the force has fallen well below its peak.
-        if (w.broken > 0 && f < 0.4 * peak) || travel > max_travel {
+        if f > peak.1 {
+            peak = (travel, f);
+        }
+        if w.broken > 0 && f < 0.4 * peak.1 {
+            let since = *low_since.get_or_insert(travel);
+            if travel - since >= 0.25 * peak.0 {
+                return Ok(history);
+            }
+        } else {
+            low_since = None;
+        }
+        if travel > max_travel {
             return Ok(history);
         }
     }
