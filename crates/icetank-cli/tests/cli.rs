@@ -482,3 +482,34 @@ fn a_case_with_measured_strengths_is_calibrated_once_and_cached() {
     assert_eq!(as_run["derived"]["calibration"]["flexural_pa"].as_float(), Some(sigma_f));
     let _ = std::fs::remove_dir_all(d);
 }
+
+/// A broken-ice run reports the field it ran in: floe count and the concentration reached,
+/// within the issue's ±1 % of the 70 % asked for, in check and in the summary alike.
+#[test]
+fn a_broken_ice_run_reports_its_field() {
+    let d = tmp("broken");
+    let args = [
+        "--preset",
+        "smoke",
+        "--set",
+        "run.duration=0.05",
+        "--set",
+        "run.settle=0.01",
+        "--set",
+        "run.window=[0.0,0.05]",
+    ];
+    let mut check = vec!["check", "cases/wass/broken-c70.toml", "--json"];
+    check.extend_from_slice(&args);
+    let c: serde_json::Value = serde_json::from_slice(&icetank(&check).stdout).unwrap();
+    let mut run = vec!["run", "cases/wass/broken-c70.toml", "--quiet", "--out", d.to_str().unwrap()];
+    run.extend_from_slice(&args);
+    let out = icetank(&run);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    let reached = s["ice_concentration"].as_f64().unwrap();
+    assert!((reached - 0.7).abs() <= 0.01, "{reached}");
+    assert_eq!(s["ice_concentration"], c["ice_concentration"]);
+    assert!(s["n_floes"].as_u64().unwrap() > 0);
+    assert_eq!(s["n_floes"], c["n_floes"]);
+    let _ = std::fs::remove_dir_all(d);
+}

@@ -61,6 +61,8 @@ pub struct RunPlan {
     pub frame_interval: f64,
     pub snapshot_times: Vec<f64>,
     pub window: [f64; 2],
+    /// Concentration the broken-ice field reached (fraction; None for level ice), for the summary.
+    pub ice_concentration: Option<f64>,
 }
 
 pub struct Built {
@@ -323,6 +325,7 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
         frame_interval: c.run.frame_interval,
         snapshot_times,
         window,
+        ice_concentration: info.ice_concentration,
     };
     Ok(Built { world, info, plan })
 }

@@ -461,7 +461,7 @@ fn summarise(
         ice_load_n: report.ice_load_n,
         bonds: BondCounts { initial: world.bonds.len(), broken: world.broken },
         n_floes: world.particles.floes.iter().copied().max().unwrap_or(0) as usize,
-        ice_concentration: None,
+        ice_concentration: plan.ice_concentration,
         lindqvist,
         full_scale,
         units: "SI: m, kg, s, N, N·m, Pa; loads are the force and moment the ice exerts on the structure, moments about its reference point; times are tow time (0 at the start of the tow)".into(),
