@@ -31,6 +31,33 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// The legend sample of a line series: a short stroke in its colour.
+fn legend_line<C: Color + Copy + 'static>(color: C) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+}
+
+type Chart2d<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The legend box every plot uses, at `position`.
+fn draw_legend<'a, 'b: 'a>(
+    chart: &mut Chart2d<'a, 'b>,
+    position: SeriesLabelPosition,
+    path: &Path,
+) -> Result<(), IoError> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .position(position)
+        .draw()
+        .map_err(err(path))
+}
+
 /// loads.png: F_x, F_y, F_z against tow time, the statistics window shaded and the mean ice
 /// load of the window marked.
 pub fn plot_loads(
@@ -78,23 +105,16 @@ pub fn plot_loads(
             ))
             .map_err(&e)?
             .label(format!("{name} (N)"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            .legend(legend_line(c));
     }
     if let Some(m) = mean_fx {
         chart
             .draw_series(DashedLineSeries::new(vec![(window[0], -m), (window[1], -m)], 10, 6, BLACK.stroke_width(2)))
             .map_err(&e)?
             .label(format!("mean F_x in window: {:.3} N (ice load {:.3} N)", -m, m))
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+            .legend(legend_line(BLACK));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .position(SeriesLabelPosition::LowerLeft)
-        .draw()
-        .map_err(&e)?;
+    draw_legend(&mut chart, SeriesLabelPosition::LowerLeft, path)?;
     root.present().map_err(&e)
 }
 
@@ -237,15 +257,9 @@ pub fn plot_overlay(
             .draw_series(LineSeries::new(t.iter().copied().zip(v.iter().copied()), c.stroke_width(1)))
             .map_err(&e)?
             .label(name.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            .legend(legend_line(c));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
-        .map_err(&e)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, path)?;
     root.present().map_err(&e)
 }
 
@@ -288,7 +302,7 @@ pub fn plot_sweep(
             .draw_series(LineSeries::new(curve, BLUE.stroke_width(2)))
             .map_err(&e)?
             .label(name.to_string())
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+            .legend(legend_line(BLUE));
     }
     chart
         .draw_series(points.iter().map(|&(x, m, s)| ErrorBar::new_vertical(x, m - s, m, m + s, RED.filled(), 10)))
@@ -298,14 +312,7 @@ pub fn plot_sweep(
         .map_err(&e)?
         .label("icetank (mean ± std over the window)")
         .legend(|(x, y)| Circle::new((x + 10, y), 5, RED.filled()));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(&e)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, path)?;
     root.present().map_err(&e)
 }
 
@@ -362,26 +369,15 @@ pub fn plot_resolution(
                 .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
                 .map_err(&e)?
                 .label(name.to_string())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                .legend(legend_line(color));
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 5, color.filled()))).map_err(&e)?;
         }
         for (k, (name, v)) in lines.iter().enumerate() {
             let color = Palette99::pick(k + 3).to_rgba();
             let dash = DashedLineSeries::new(vec![(x0, *v), (x1, *v)], 10, 6, color.stroke_width(2));
-            chart
-                .draw_series(dash)
-                .map_err(&e)?
-                .label(name.to_string())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            chart.draw_series(dash).map_err(&e)?.label(name.to_string()).legend(legend_line(color));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 15))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(&e)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, path)?;
         Ok(())
     };
     let kpa = |v: f64| v / 1e3;
