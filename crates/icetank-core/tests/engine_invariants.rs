@@ -222,11 +222,18 @@ mod field_properties {
         })
     }
 
+    /// A field that jammed and came out at 0.6909 before jammed floes were put back.
+    #[test]
+    fn seed_161_at_0_7014_reaches_its_target() {
+        let f = field(161, 0.7014);
+        assert!((f.concentration - 0.7014).abs() <= 0.01, "reached {}", f.concentration);
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(6))]
 
         #[test]
-        fn fields_are_packed_inside_without_overlap(seed in 0u64..1000, c in 0.5f64..0.72) {
+        fn fields_are_packed_inside_without_overlap(seed in 0u64..1000, c in 0.05f64..0.8) {
             let f = field(seed, c);
             prop_assert!((f.concentration - c).abs() <= 0.01, "reached {} for {}", f.concentration, c);
             for (i, a) in f.floes.iter().enumerate() {

@@ -170,10 +170,17 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
                 seed: c.seed,
             });
             if (field.concentration - f.concentration).abs() > 0.01 {
-                warnings.push(format!(
-                    "the broken-ice field reached a concentration of {:.3}, not the {:.3} asked for",
-                    field.concentration, f.concentration
-                ));
+                return Err(CaseError::new(
+                    &lc.path,
+                    "ice.field.concentration",
+                    format!(
+                        "the packing of this field reached {:.3}, not the {:.3} asked for (±0.01): square floes of \
+                         {:.2}–{:.2} m in a {:.2} m × {:.2} m field pack to 0.80 at most; lower the concentration, \
+                         widen the floe-size range or enlarge the field",
+                        field.concentration, f.concentration, f.floe_min, f.floe_max, ice.length, ice_width
+                    ),
+                )
+                .into());
             }
             for (k, floe) in field.floes.iter().enumerate() {
                 let sites = hcp_block(floe.side, floe.side, radius, layers);
