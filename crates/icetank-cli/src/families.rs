@@ -117,18 +117,20 @@ pub fn cmd_repeat(a: RepeatArgs) -> CliResult<()> {
     let half =
         if rows.len() > 1 { student_t_975(rows.len() - 1) * sd / (rows.len() as f64).sqrt() } else { f64::INFINITY };
     let window = rows[0].1.window_s;
-    let mut csv = String::from("seed,mean_n,std_n,max_n,mean_peak_n,broken_bonds,wall_s\n");
+    let mut csv =
+        String::from("seed,mean_n,mean_ci95_lo_n,mean_ci95_hi_n,std_n,max_n,mean_peak_n,broken_bonds,wall_s\n");
     for (seed, s) in &rows {
         let il = &s.ice_load_n;
+        let [lo, hi] = ci_or_nan(il.mean_ci95);
         csv += &format!(
-            "{seed},{:.6},{:.6},{:.6},{:.6},{},{:.1}\n",
+            "{seed},{:.6},{lo:.6},{hi:.6},{:.6},{:.6},{:.6},{},{:.1}\n",
             il.mean, il.std, il.max, il.mean_peak, s.bonds.broken, s.wall_s
         );
     }
     write_file(&out.join("repeat.csv"), &csv)?;
     let json = serde_json::json!({
         "case": lc.case.name, "preset": a.case_args.preset, "window_s": window,
-        "runs": rows.iter().map(|(seed, s)| serde_json::json!({"seed": seed, "mean_n": s.ice_load_n.mean, "std_n": s.ice_load_n.std, "max_n": s.ice_load_n.max})).collect::<Vec<_>>(),
+        "runs": rows.iter().map(|(seed, s)| serde_json::json!({"seed": seed, "mean_n": s.ice_load_n.mean, "mean_ci95_n": s.ice_load_n.mean_ci95, "std_n": s.ice_load_n.std, "max_n": s.ice_load_n.max})).collect::<Vec<_>>(),
         "across_runs": {"mean_n": m, "std_n": sd, "ci95_n": [m - half, m + half], "t_quantile": student_t_975(rows.len().saturating_sub(1))},
         "note": "ice load = the positive resistance -F_x (N) over the window; CI from Student t with n-1 degrees of freedom",
         "wall_s": started.elapsed().as_secs_f64(),
@@ -141,9 +143,16 @@ pub fn cmd_repeat(a: RepeatArgs) -> CliResult<()> {
         &format!("{}: {} seeds", lc.case.name, rows.len()),
         "ice resistance −F_x (N)",
     )?;
-    println!("{:>6} {:>12} {:>12} {:>12}", "seed", "mean (N)", "std (N)", "max (N)");
+    println!("{:>6} {:>12} {:>22} {:>12} {:>12}", "seed", "mean (N)", "95 % of the mean (N)", "std (N)", "max (N)");
     for (seed, s) in &rows {
-        println!("{seed:>6} {:>12.4} {:>12.4} {:>12.4}", s.ice_load_n.mean, s.ice_load_n.std, s.ice_load_n.max);
+        let [lo, hi] = ci_or_nan(s.ice_load_n.mean_ci95);
+        println!(
+            "{seed:>6} {:>12.4} {:>22} {:>12.4} {:>12.4}",
+            s.ice_load_n.mean,
+            format!("[{lo:.4}, {hi:.4}]"),
+            s.ice_load_n.std,
+            s.ice_load_n.max
+        );
     }
     println!(
         "across {} runs: mean {m:.4} N, std {sd:.4} N, 95% CI [{:.4}, {:.4}] N (window {:.1}–{:.1} s, {} in all)",
@@ -178,7 +187,8 @@ pub fn cmd_sweep(a: SweepArgs) -> CliResult<()> {
         .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-sweep-{}", lc.case.name, key.replace('.', "_"))));
     std::fs::create_dir_all(&out).map_err(|e| Failure::Run(format!("{}: {e}", out.display())))?;
     let started = std::time::Instant::now();
-    let mut csv = String::from("value,mean_n,std_n,max_n,mean_peak_n,lindqvist_n,wall_s\n");
+    let mut csv =
+        String::from("value,mean_n,mean_ci95_lo_n,mean_ci95_hi_n,std_n,max_n,mean_peak_n,lindqvist_n,wall_s\n");
     let mut points = Vec::new();
     let mut reference = Vec::new();
     for v in &values {
@@ -193,8 +203,9 @@ pub fn cmd_sweep(a: SweepArgs) -> CliResult<()> {
             reference.push((x, l));
         }
         let il = &s.ice_load_n;
+        let [lo, hi] = ci_or_nan(il.mean_ci95);
         csv += &format!(
-            "{v},{:.6},{:.6},{:.6},{:.6},{},{:.1}\n",
+            "{v},{:.6},{lo:.6},{hi:.6},{:.6},{:.6},{:.6},{},{:.1}\n",
             il.mean,
             il.std,
             il.max,
@@ -202,9 +213,9 @@ pub fn cmd_sweep(a: SweepArgs) -> CliResult<()> {
             lq.map(|l| format!("{l:.6}")).unwrap_or_default(),
             s.wall_s
         );
-        points.push((x, il.mean, il.std));
+        points.push((x, il.mean, lo, hi));
         println!(
-            "{key} = {v}: mean {:.4} N, std {:.4} N{}",
+            "{key} = {v}: mean {:.4} N (95 % [{lo:.4}, {hi:.4}]), std {:.4} N{}",
             il.mean,
             il.std,
             lq.map(|l| format!(", Lindqvist {l:.4} N")).unwrap_or_default()
@@ -226,4 +237,9 @@ pub fn cmd_sweep(a: SweepArgs) -> CliResult<()> {
     println!("{} runs in {}", values.len(), human_duration(started.elapsed().as_secs_f64()));
     println!("{}", out.display());
     Ok(())
+}
+
+/// A 95 % interval, NaN where the window was too short for one.
+fn ci_or_nan(ci: Option<[f64; 2]>) -> [f64; 2] {
+    ci.unwrap_or([f64::NAN; 2])
 }

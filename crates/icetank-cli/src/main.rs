@@ -100,9 +100,14 @@ struct CheckArgs {
 struct StatsArgs {
     /// Run directory, or a directory holding only a loads.csv.
     dir: PathBuf,
-    /// Window T0:T1 in s of tow time (default: the run's window, or the whole history).
+    /// Window T0:T1 in s of tow time (default: the run's window; for a bare loads.csv, from
+    /// the first contact, or the first nonzero load, to the end).
     #[arg(long)]
     window: Option<String>,
+    /// How peaks are found: drop (failure events: the load falls to half a peak within
+    /// 0.1 s; the default) or prominence (the former rule).
+    #[arg(long)]
+    peaks: Option<String>,
     #[arg(long)]
     json: bool,
 }
@@ -314,14 +319,31 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
     }
 }
 
+/// Wall time of one steady-state step, s: after the first build of lists and 30 warm-up
+/// steps, the median of five batches of at least 0.2 s each (the first steps cost several
+/// times a steady one; the median keeps one batch slowed by another process from setting the
+/// figure).
+fn steady_step_time(mut w: icetank_core::World) -> CliResult<f64> {
+    let fail = |e: icetank_core::EngineError| Failure::Run(format!("the first steps already fail: {e}"));
+    w.prepare();
+    w.run_steps(30).map_err(fail)?;
+    let t = std::time::Instant::now();
+    w.run_steps(10).map_err(fail)?;
+    let first = t.elapsed().as_secs_f64() / 10.0;
+    let batch = ((0.2 / first.max(1e-9)).ceil() as u64).clamp(10, 100_000);
+    let mut times = Vec::new();
+    for _ in 0..5 {
+        let t = std::time::Instant::now();
+        w.run_steps(batch).map_err(fail)?;
+        times.push(t.elapsed().as_secs_f64() / batch as f64);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times[2])
+}
+
 fn cmd_check(a: CheckArgs) -> CliResult<()> {
     let (lc, built) = load(&a.case, &a.case_args)?;
-    // A short timing for the run-time estimate.
-    let mut w = built.world.clone();
-    let probe = 20u64;
-    let t = std::time::Instant::now();
-    w.run_steps(probe).map_err(|e| Failure::Run(format!("the first steps already fail: {e}")))?;
-    let per_step = t.elapsed().as_secs_f64() / probe as f64;
+    let per_step = steady_step_time(built.world.clone())?;
     let estimate = per_step * built.info.steps as f64;
     let i = &built.info;
     if a.json {
@@ -346,8 +368,13 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
     println!("  time step     {:.3e} s (critical estimate {:.3e} s)", i.dt_s, i.dt_critical_s);
     println!("  steps         {} ({} s settle + {} s tow)", i.steps, built.plan.settle, built.plan.duration);
     println!(
-        "  window        {:.2}–{:.2} s of tow time (fully in the ice at {:.2} s)",
-        i.window_s[0], i.window_s[1], i.fully_in_ice_s
+        "  window        {:.2}–{:.2} s of tow time (first contact at {}, fully engaged at {:.2} s: geometric \
+         estimate; the run starts the window at the first contact it sees plus {:.2} s)",
+        i.window_s[0],
+        i.window_s[1],
+        i.first_contact_s.map(|t| format!("{t:.2} s")).unwrap_or_else(|| "never".into()),
+        i.fully_in_ice_s,
+        i.engage_s
     );
     println!("  l_c           {:.3} m (E = {:e} Pa)", i.characteristic_length_m, i.characteristic_modulus_pa);
     for (name, d) in &i.clamp_distances_m {
@@ -423,38 +450,61 @@ fn cmd_stats(a: StatsArgs) -> CliResult<()> {
         return Err(Failure::Input(format!("{}: no loads.csv here", a.dir.display())));
     }
     let h = icetank_io::report::read_loads(&loads).map_err(|e| Failure::Input(e.to_string()))?;
+    let summary = std::fs::read_to_string(a.dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
     let window = match &a.window {
         Some(w) => parse_window(w)?,
-        None => {
-            let from_summary = std::fs::read_to_string(a.dir.join("summary.json"))
-                .ok()
-                .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-                .and_then(|v| Some([v["window_s"][0].as_f64()?, v["window_s"][1].as_f64()?]));
-            from_summary.unwrap_or([h.times.first().copied().unwrap_or(0.0), h.times.last().copied().unwrap_or(0.0)])
-        }
+        None => match summary.as_ref().and_then(|v| Some([v["window_s"][0].as_f64()?, v["window_s"][1].as_f64()?])) {
+            Some(w) => w,
+            None => icetank_io::report::choose_window(&h, 0.0, None).window_s,
+        },
     };
-    let r =
-        icetank_io::report::stats_report(&h, window, &Default::default()).map_err(|e| Failure::Input(e.to_string()))?;
+    let rule = match &a.peaks {
+        Some(name) => icetank_core::analysis::stats::PeakRule::by_name(name)
+            .ok_or_else(|| Failure::Input(format!("--peaks {name}: give drop or prominence")))?,
+        None => summary.as_ref().and_then(|v| serde_json::from_value(v["peak_rule"].clone()).ok()).unwrap_or_default(),
+    };
+    let r = icetank_io::report::stats_report(&h, window, &rule).map_err(|e| Failure::Input(e.to_string()))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r).map_err(|e| Failure::Run(e.to_string()))?);
         return Ok(());
     }
-    println!("window {:.3}–{:.3} s, {} samples", r.window_s[0], r.window_s[1], r.samples);
     println!(
-        "{:<4} {:>12} {:>12} {:>12} {:>12} {:>12} {:>8} {:>10}",
-        "", "mean", "std", "max", "min", "mean peak", "peaks", "f_dom (Hz)"
+        "window {:.3}–{:.3} s, {} samples; peaks: {}",
+        r.window_s[0],
+        r.window_s[1],
+        r.samples,
+        r.peak_rule.name()
+    );
+    let ci = |c: Option<[f64; 2]>| c.map(|[lo, hi]| format!("[{lo:.4}, {hi:.4}]")).unwrap_or_else(|| "-".into());
+    println!(
+        "{:<4} {:>12} {:>24} {:>12} {:>12} {:>12} {:>12} {:>8} {:>10}",
+        "", "mean", "95 % of the mean", "std", "max", "min", "mean peak", "peaks", "f_dom (Hz)"
     );
     for (name, s) in &r.load {
         let unit = if name.starts_with('f') { "N" } else { "N·m" };
         println!(
-            "{:<4} {:>12.4} {:>12.4} {:>12.4} {:>12.4} {:>12.4} {:>8} {:>10.3}  {unit}",
-            name, s.mean, s.std, s.max, s.min, s.mean_peak, s.n_peaks, s.dominant_frequency_hz
+            "{:<4} {:>12.4} {:>24} {:>12.4} {:>12.4} {:>12.4} {:>12.4} {:>8} {:>10.3}  {unit}",
+            name,
+            s.mean,
+            ci(s.mean_ci95),
+            s.std,
+            s.max,
+            s.min,
+            s.mean_peak,
+            s.n_peaks,
+            s.dominant_frequency_hz
         );
     }
     let il = &r.ice_load_n;
     println!(
-        "ice load (−F_x): mean {:.4} N, max {:.4} N, mean peak {:.4} N, std {:.4} N",
-        il.mean, il.max, il.mean_peak, il.std
+        "ice load (−F_x): mean {:.4} N (95 % interval of the mean {} N), max {:.4} N, mean peak {:.4} N, std {:.4} N",
+        il.mean,
+        ci(il.mean_ci95),
+        il.max,
+        il.mean_peak,
+        il.std
     );
     Ok(())
 }

@@ -177,8 +177,35 @@ fn a_run_writes_a_directory_a_user_can_open() {
     let broken = summary["bonds"]["broken"].as_u64().unwrap();
     assert!(broken > 0 && summary["bonds"]["initial"].as_u64().unwrap() > broken);
     let n = summary["n_particles"].as_u64().unwrap() as usize;
-    // loads.csv header and rows.
     let loads = std::fs::read_to_string(d.join("loads.csv")).unwrap();
+    // Every mean carries its 95 % interval, and the interval holds the mean.
+    let ci = summary["ice_load_n"]["mean_ci95"].as_array().expect("ice_load_n.mean_ci95");
+    let mean = summary["ice_load_n"]["mean"].as_f64().unwrap();
+    assert!(ci[0].as_f64().unwrap() < mean && mean < ci[1].as_f64().unwrap(), "{ci:?} around {mean}");
+    for c in ["fx", "fy", "fz", "mx", "my", "mz"] {
+        assert!(summary["load"][c]["mean_ci95"].is_array(), "load.{c}.mean_ci95");
+    }
+    // The energy budget closes: the structure's work is what the ice dissipated, holds and
+    // gained in potential energy, within 2 %.
+    let e = &summary["energy"];
+    let work = e["work_j"].as_f64().unwrap();
+    assert!(work > 0.0, "the structure works on the ice");
+    let parts = e["dissipated_j"].as_f64().unwrap() + e["kinetic_j"].as_f64().unwrap()
+        - e["kinetic_start_j"].as_f64().unwrap()
+        + e["elastic_j"].as_f64().unwrap()
+        - e["elastic_start_j"].as_f64().unwrap()
+        + e["potential_j"].as_f64().unwrap();
+    assert!((work - parts).abs() <= 0.02 * work, "work {work} J against {parts} J: {e}");
+    assert!((e["residual_j"].as_f64().unwrap() - (work - parts)).abs() <= 1e-9 * work);
+    for k in ["bond_damping_j", "contact_damping_j", "friction_j", "drag_j", "fracture_j"] {
+        assert!(e[k].as_f64().unwrap() >= 0.0, "{k} is a loss");
+    }
+    let energy = std::fs::read_to_string(d.join("energy.csv")).unwrap();
+    assert!(energy.starts_with("time_s,work_j,dissipated_j,"));
+    assert_eq!(energy.lines().count(), loads.lines().count(), "one budget row per load sample");
+    let el = &summary["elements"];
+    assert!(el["max_speed_m_s"].as_f64().unwrap() > 0.0 && el["max_height_m"].is_number());
+    // loads.csv header and rows.
     assert!(loads.starts_with("time_s,fx_n,fy_n,fz_n,mx_nm,my_nm,mz_nm,"));
     assert!(loads.lines().count() > 300);
     let breaks = std::fs::read_to_string(d.join("bond_breaks.csv")).unwrap();
@@ -211,6 +238,7 @@ fn a_run_writes_a_directory_a_user_can_open() {
     // Pictures decode.
     let img = image::open(d.join("loads.png")).unwrap();
     assert!(img.width() >= 800);
+    assert!(image::open(d.join("energy.png")).unwrap().width() >= 800);
     let snaps: Vec<_> = std::fs::read_dir(d.join("snapshots")).unwrap().collect();
     assert_eq!(snaps.len(), 1);
     image::open(snaps[0].as_ref().unwrap().path()).unwrap();
@@ -512,4 +540,63 @@ fn a_broken_ice_run_reports_its_field() {
     assert!(s["n_floes"].as_u64().unwrap() > 0);
     assert_eq!(s["n_floes"], c["n_floes"]);
     let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn the_first_contact_from_the_geometry_matches_the_run() {
+    // Cylinder, inclined plate (its lowest edge passes under the ice) and the Wass bow.
+    for case in ["cases/cssrc/202.toml", "cases/cssrc/402.toml", "cases/wass/level-h030.toml"] {
+        let small = [
+            "--preset",
+            "smoke",
+            "--set",
+            "ice.length=0.3",
+            "--set",
+            "ice.width=1.0",
+            "--set",
+            "structure.ramp=0.02",
+            "--set",
+            "run.settle=0.05",
+            "--set",
+            "run.frame_interval=0",
+            "--set",
+            "run.snapshots=0",
+        ];
+        let mut args = vec!["check", case, "--json"];
+        args.extend_from_slice(&small);
+        let check = icetank(&args);
+        assert!(check.status.success(), "{case}: {}", String::from_utf8_lossy(&check.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&check.stdout).unwrap();
+        let geometric = v["first_contact_s"].as_f64().expect("a first contact");
+        let radius = v["radius_m"].as_f64().unwrap();
+        let d = tmp(&format!("contact-{}", case.replace(['/', '.'], "-")));
+        let end = geometric + 0.15;
+        let duration = format!("run.duration={end}");
+        // The Wass bow's smoke preset fixes a window; it is moved into this short run.
+        let window = format!("run.window=[0.0,{end}]");
+        let wass = case.contains("wass");
+        let mut args = vec!["run", case, "--quiet", "--out", d.to_str().unwrap(), "--set", &duration];
+        if wass {
+            args.extend_from_slice(&["--set", &window]);
+        }
+        args.extend_from_slice(&small);
+        let out = icetank(&args);
+        assert!(out.status.success(), "{case}: {}", String::from_utf8_lossy(&out.stderr));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+        let seen = s["first_contact_s"].as_f64().expect("the run touched the ice");
+        assert_eq!(s["first_contact_geometric_s"].as_f64(), Some(geometric));
+        let case_file =
+            icetank_io::case::load_case(std::path::Path::new(&root().join(case)), Some("smoke"), &[]).unwrap();
+        let one_radius = radius / case_file.case.structure.speed;
+        assert!(
+            (seen - geometric).abs() <= one_radius + 2e-3,
+            "{case}: first contact at {seen:.4} s in the run, {geometric:.4} s from the geometry (one radius: {one_radius:.4} s)"
+        );
+        if !wass {
+            assert!(s["window_rule"].as_str().unwrap().contains("first contact"), "{}", s["window_rule"]);
+            assert!(s["window_s"][0].as_f64().unwrap() >= seen, "the window never starts before the first contact");
+        }
+        let _ = std::fs::remove_dir_all(d);
+    }
 }

@@ -22,8 +22,10 @@
 //!    then one per-element gather of gravity, applied loads, walls, bonds and contacts, then
 //!    water (buoyancy and drag), then sphere–mesh contacts and the structure loads.
 //! 5. Second half kick.
-//! 6. Every few steps, guards stop the run on a non-finite state, runaway overlap or an
-//!    element leaving the tank.
+//! 6. The energy each pass put in or took out over the step is booked
+//!    ([`energy::EnergyLedger`]).
+//! 7. Every few steps, guards stop the run on a non-finite state, runaway overlap, an
+//!    element leaving the tank or a jump of the kinetic energy.
 //!
 //! Every pass either writes slot i alone or computes into an ordered buffer that is summed in
 //! a fixed order, so results are bit-identical for any number of threads.
@@ -33,6 +35,7 @@ pub mod bench;
 pub mod bonds;
 pub mod calibration;
 pub mod contact;
+pub mod energy;
 pub mod integrator;
 pub mod lattice;
 pub mod math;

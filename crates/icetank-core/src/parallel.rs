@@ -21,6 +21,23 @@ macro_rules! par_iter_mut {
     }};
 }
 
+/// Mutable iterator over fixed-size chunks of a slice, as [`par_iter_mut!`]: the chunking, and
+/// so the order of any per-chunk sums, is the same for any thread count.
+#[macro_export]
+macro_rules! par_chunks_mut {
+    ($v:expr, $n:expr) => {{
+        #[cfg(feature = "parallel")]
+        {
+            use rayon::prelude::*;
+            $v.par_chunks_mut($n)
+        }
+        #[cfg(not(feature = "parallel"))]
+        {
+            $v.chunks_mut($n)
+        }
+    }};
+}
+
 /// Shared iterator over a slice, as [`par_iter_mut!`].
 #[macro_export]
 macro_rules! par_iter {

@@ -6,12 +6,14 @@ use crate::contact::{
     ContactInput, ContactLaw, damping_ratio_for_restitution, effective_mass, sphere_sphere_stiffness,
     sphere_wall_stiffness,
 };
+use crate::energy::{EnergyLedger, EnergyState};
 use crate::math::{PairKey, Real, Vec3};
 use crate::neighbour::{CellGrid, Neighbours, cell_order};
+use crate::parallel::REDUCE_CHUNK;
 use crate::particles::{ParticleKind, Particles};
 use crate::structures::{MeshForce, SphereState, Structure, StructureLoad, mesh_force};
-use crate::water::{Water, water_load};
-use crate::{par_iter, par_iter_mut};
+use crate::water::{Water, buoyancy_potential, drag_power, water_load};
+use crate::{par_chunks_mut, par_iter, par_iter_mut};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -172,6 +174,11 @@ pub struct World {
     pub breaks: Vec<BondBreak>,
     /// Bonds broken since the start.
     pub broken: usize,
+    /// Work done on the ice and energy taken out of it since the world was built.
+    pub energy: EnergyLedger,
+    /// What the passes of the current step booked, added to `energy` when the step ends.
+    #[serde(skip)]
+    step_energy: EnergyLedger,
     ready: bool,
     rebuilds_since_reorder: u32,
     /// Free elements' kinetic energy at the last guard check, J, and its step.
@@ -198,6 +205,8 @@ impl World {
             steps: 0,
             breaks: Vec::new(),
             broken: 0,
+            energy: EnergyLedger::default(),
+            step_energy: EnergyLedger::default(),
             ready: false,
             rebuilds_since_reorder: 0,
             guard_energy: (0.0, 0),
@@ -231,6 +240,8 @@ impl World {
         }
         self.update_neighbours().expect("a fresh world has no moved particles");
         self.compute_forces();
+        // The first forces end no step: nothing to book.
+        self.step_energy = EnergyLedger::default();
         self.guard_energy = (self.free_kinetic_energy().0, self.steps);
         self.ready = true;
     }
@@ -251,6 +262,7 @@ impl World {
         let t2 = Instant::now();
         self.kick();
         self.timings.integration += t2.elapsed();
+        self.energy = self.energy + std::mem::take(&mut self.step_energy);
         self.time += self.params.dt;
         self.steps += 1;
         if self.steps.is_multiple_of(self.params.guard_every.max(1)) {
@@ -472,14 +484,15 @@ impl World {
         let dt = self.params.dt;
         let c = &mut self.neighbours.contacts;
         let (a, b) = (&c.a, &c.b);
-        par_iter_mut!(c.springs).zip(par_iter_mut!(c.outputs)).enumerate().for_each(|(k, (spring, out))| {
+        // Returns what the contact's dashpot and sliding took over the step, J.
+        let contact = |k: usize, spring: &mut Vec3, out: &mut BondOutput| -> (Real, Real) {
             let (i, j) = (a[k] as usize, b[k] as usize);
             let (pi, pj) = (p.positions[i], p.positions[j]);
             let (ri, rj) = (p.radii[i], p.radii[j]);
             let Some((overlap, n_ab, _)) = contact_sphere_sphere(pi, ri, pj, rj) else {
                 *spring = Vec3::ZERO;
                 *out = BondOutput::default();
-                return;
+                return (0.0, 0.0);
             };
             let xc = pi + n_ab * (ri - 0.5 * overlap);
             let vi = p.velocities[i] + p.angular_velocities[i].cross(xc - pi);
@@ -501,7 +514,24 @@ impl World {
             });
             *spring = res.spring;
             *out = BondOutput { force_on_a: res.force, torque_on_a: (xc - pi).cross(res.force) };
-        });
+            (res.damped, res.slid)
+        };
+        let sums: Vec<(Real, Real)> = par_chunks_mut!(c.springs, REDUCE_CHUNK)
+            .zip(par_chunks_mut!(c.outputs, REDUCE_CHUNK))
+            .enumerate()
+            .map(|(ci, (springs, outputs))| {
+                let mut sum = (0.0, 0.0);
+                for (o, (spring, out)) in springs.iter_mut().zip(outputs.iter_mut()).enumerate() {
+                    let (damped, slid) = contact(ci * REDUCE_CHUNK + o, spring, out);
+                    sum = (sum.0 + damped, sum.1 + slid);
+                }
+                sum
+            })
+            .collect();
+        for (damped, slid) in sums {
+            self.step_energy.contact_damping += damped;
+            self.step_energy.friction += slid;
+        }
     }
 
     /// Bond update and failure; failures are logged and the pair joins the contact list.
@@ -516,6 +546,7 @@ impl World {
         type Chunk<'a> = (usize, ((&'a mut [crate::bonds::BondState], &'a mut [BondOutput]), &'a mut [bool]));
         let chunk_pass = |(ci, ((states, outputs), intact)): Chunk| {
             let mut broke: Vec<(usize, BondBreak)> = Vec::new();
+            let (mut damped, mut released) = (0.0, 0.0);
             for (o, ((s, out), ok)) in states.iter_mut().zip(outputs.iter_mut()).zip(intact.iter_mut()).enumerate() {
                 if !*ok {
                     continue;
@@ -543,8 +574,10 @@ impl World {
                 );
                 *s = u.state;
                 *out = u.output;
+                damped += u.damped;
                 if let Some((mode, sigma, tau)) = u.failure {
                     *ok = false;
+                    released += u.released;
                     broke.push((
                         k,
                         BondBreak {
@@ -558,10 +591,10 @@ impl World {
                     ));
                 }
             }
-            broke
+            (broke, damped, released)
         };
         #[cfg(feature = "parallel")]
-        let broke: Vec<Vec<(usize, BondBreak)>> = {
+        let chunks: Vec<ChunkBreaks> = {
             use rayon::prelude::*;
             bonds
                 .states
@@ -573,7 +606,7 @@ impl World {
                 .collect()
         };
         #[cfg(not(feature = "parallel"))]
-        let broke: Vec<Vec<(usize, BondBreak)>> = bonds
+        let chunks: Vec<ChunkBreaks> = bonds
             .states
             .chunks_mut(CHUNK)
             .zip(bonds.outputs.chunks_mut(CHUNK))
@@ -582,7 +615,13 @@ impl World {
             .map(chunk_pass)
             .collect();
         let mut any = false;
-        for (k, event) in broke.into_iter().flatten() {
+        let mut broke = Vec::new();
+        for (events, damped, released) in chunks {
+            self.step_energy.bond_damping += damped;
+            self.step_energy.fracture += released;
+            broke.extend(events);
+        }
+        for (k, event) in broke {
             any = true;
             self.bonds.intact_count -= 1;
             self.broken += 1;
@@ -611,14 +650,26 @@ impl World {
         let np = planes.len();
         let m = self.material;
         let zeta = damping_ratio_for_restitution(m.restitution);
-        let gather = |i: usize, force: &mut Vec3, torque: &mut Vec3, springs: &mut [Vec3]| {
-            let mut f = p.masses[i] * g + p.external_forces[i] - p.velocities[i] * (damping * p.masses[i]);
+        // Returns what the element's walls, background damping and applied load booked over
+        // the step (J), and the work a prescribed element did on the ice through its bonds
+        // and contacts.
+        let gather = |i: usize, force: &mut Vec3, torque: &mut Vec3, springs: &mut [Vec3]| -> EnergyLedger {
+            let v = p.velocities[i];
+            let mut booked = EnergyLedger::default();
+            let mut f = p.masses[i] * g + p.external_forces[i] - v * (damping * p.masses[i]);
+            if p.kinds[i] == ParticleKind::Free {
+                booked.work += p.external_forces[i].dot(v) * dt;
+                booked.drag += damping * p.masses[i] * v.length_squared() * dt;
+            }
             let mut t = Vec3::ZERO;
             let pos = &p.positions;
             let (bf, bt) = gather_pairs(bond_inc.of(i), &bonds.a, &bonds.b, &bonds.outputs, pos);
             let (cf, ct) = gather_pairs(contacts.incidence.of(i), &contacts.a, &contacts.b, &contacts.outputs, pos);
             f += bf + cf;
             t += bt + ct;
+            if p.kinds[i] == ParticleKind::Prescribed {
+                booked.work -= (bf + cf).dot(v) * dt;
+            }
             for (pl, spring) in planes.iter().zip(springs.iter_mut()) {
                 let r = p.radii[i];
                 match contact_sphere_plane(pos[i], r, pl.point, pl.normal) {
@@ -643,36 +694,45 @@ impl World {
                         *spring = res.spring;
                         f += res.force;
                         t += arm.cross(res.force);
+                        if p.kinds[i] == ParticleKind::Free {
+                            booked.contact_damping += res.damped;
+                            booked.friction += res.slid;
+                        }
                     }
                 }
             }
             *force = f;
             *torque = t;
+            booked
         };
-        if np == 0 {
-            par_iter_mut!(forces)
-                .zip(par_iter_mut!(torques))
+        let sums: Vec<EnergyLedger> = if np == 0 {
+            par_chunks_mut!(forces, REDUCE_CHUNK)
+                .zip(par_chunks_mut!(torques, REDUCE_CHUNK))
                 .enumerate()
-                .for_each(|(i, (f, t))| gather(i, f, t, &mut []));
+                .map(|(ci, (fs, ts))| {
+                    let mut sum = EnergyLedger::default();
+                    for (o, (f, t)) in fs.iter_mut().zip(ts.iter_mut()).enumerate() {
+                        sum = sum + gather(ci * REDUCE_CHUNK + o, f, t, &mut []);
+                    }
+                    sum
+                })
+                .collect()
         } else {
-            #[cfg(feature = "parallel")]
-            {
-                use rayon::prelude::*;
-                forces
-                    .par_iter_mut()
-                    .zip(torques.par_iter_mut())
-                    .zip(plane_springs.par_chunks_mut(np))
-                    .enumerate()
-                    .with_min_len(256)
-                    .for_each(|(i, ((f, t), s))| gather(i, f, t, s));
-            }
-            #[cfg(not(feature = "parallel"))]
-            forces
-                .iter_mut()
-                .zip(torques.iter_mut())
-                .zip(plane_springs.chunks_mut(np))
+            par_chunks_mut!(forces, REDUCE_CHUNK)
+                .zip(par_chunks_mut!(torques, REDUCE_CHUNK))
+                .zip(par_chunks_mut!(plane_springs, REDUCE_CHUNK * np))
                 .enumerate()
-                .for_each(|(i, ((f, t), s))| gather(i, f, t, s));
+                .map(|(ci, ((fs, ts), ss))| {
+                    let mut sum = EnergyLedger::default();
+                    for (o, ((f, t), s)) in fs.iter_mut().zip(ts.iter_mut()).zip(ss.chunks_mut(np)).enumerate() {
+                        sum = sum + gather(ci * REDUCE_CHUNK + o, f, t, s);
+                    }
+                    sum
+                })
+                .collect()
+        };
+        for booked in sums {
+            self.step_energy = self.step_energy + booked;
         }
         self.plane_springs = plane_springs;
         self.particles.forces = forces;
@@ -682,12 +742,27 @@ impl World {
     fn water_forces(&mut self) {
         let Some(w) = self.water else { return };
         let p = &mut self.particles;
-        let (pos, vel, spin, radii, vol) = (&p.positions, &p.velocities, &p.angular_velocities, &p.radii, &p.volumes);
-        par_iter_mut!(p.forces).zip(par_iter_mut!(p.torques)).enumerate().for_each(|(i, (f, t))| {
-            let (wf, wt) = water_load(&w, pos[i], vel[i], spin[i], radii[i], vol[i]);
-            *f += wf;
-            *t += wt;
-        });
+        let (pos, vel, spin, radii, vol, kinds) =
+            (&p.positions, &p.velocities, &p.angular_velocities, &p.radii, &p.volumes, &p.kinds);
+        let dt = self.params.dt;
+        let sums: Vec<Real> = par_chunks_mut!(p.forces, REDUCE_CHUNK)
+            .zip(par_chunks_mut!(p.torques, REDUCE_CHUNK))
+            .enumerate()
+            .map(|(ci, (fs, ts))| {
+                let mut drag = 0.0;
+                for (o, (f, t)) in fs.iter_mut().zip(ts.iter_mut()).enumerate() {
+                    let i = ci * REDUCE_CHUNK + o;
+                    let (wf, wt) = water_load(&w, pos[i], vel[i], spin[i], radii[i], vol[i]);
+                    *f += wf;
+                    *t += wt;
+                    if kinds[i] == ParticleKind::Free && wf != Vec3::ZERO {
+                        drag += drag_power(&w, pos[i], radii[i], vol[i], (wf, wt), (vel[i], spin[i])) * dt;
+                    }
+                }
+                drag
+            })
+            .collect();
+        self.step_energy.drag += sums.into_iter().sum::<Real>();
     }
 
     /// Sphere–mesh contacts per structure: forces into an ordered buffer, then added to the
@@ -738,6 +813,7 @@ impl World {
                     panels[o.panel as usize] += o.normal_force;
                 }
             }
+            let mut booked = EnergyLedger::default();
             for (k, o) in outputs.iter().enumerate() {
                 if o.in_contact {
                     let i = active[k] as usize;
@@ -746,8 +822,14 @@ impl World {
                     load.force -= o.force;
                     load.moment += o.moment_on_structure;
                     load.contacts += 1;
+                    if self.particles.kinds[i] == ParticleKind::Free {
+                        booked.work += o.force.dot(s.velocity) * dt;
+                        booked.contact_damping += o.damped;
+                        booked.friction += o.slid;
+                    }
                 }
             }
+            self.step_energy = self.step_energy + booked;
             s.candidates.springs = springs;
             s.outputs = outputs;
             s.load = load;
@@ -821,19 +903,81 @@ impl World {
     /// Kinetic energy plus the elastic energy stored in intact bonds, J (no gravity, contact
     /// or water terms: for conservation checks of bonded lattices).
     pub fn lattice_energy(&self) -> Real {
+        self.particles.kinetic_energy() + self.bond_elastic_energy()
+    }
+
+    /// Elastic energy held by the intact bonds, J.
+    fn bond_elastic_energy(&self) -> Real {
         let p = &self.particles;
         let b = &self.bonds;
         let bp = &self.bond_parameters;
-        p.kinetic_energy()
-            + crate::parallel::sum_indexed(b.len(), 0.0, |k| {
-                let (i, j) = (b.a[k] as usize, b.b[k] as usize);
-                if b.intact[k] {
-                    let length = p.positions[i].distance(p.positions[j]);
-                    crate::bonds::bond_energy(bp, &b.states[k], p.radii[i], p.radii[j], b.rest_lengths[k], length)
-                } else {
-                    0.0
+        crate::parallel::sum_indexed(b.len(), 0.0, |k| {
+            let (i, j) = (b.a[k] as usize, b.b[k] as usize);
+            if b.intact[k] {
+                let length = p.positions[i].distance(p.positions[j]);
+                crate::bonds::bond_energy(bp, &b.states[k], p.radii[i], p.radii[j], b.rest_lengths[k], length)
+            } else {
+                0.0
+            }
+        })
+    }
+
+    /// Energy the free elements hold now: kinetic, elastic (bonds and contacts) and the
+    /// potential of gravity and buoyancy, J. Costs about one bond pass.
+    pub fn energy_state(&self) -> EnergyState {
+        let p = &self.particles;
+        let free = |i: usize| p.kinds[i] == ParticleKind::Free;
+        let g = self.params.gravity;
+        let water = self.water;
+        let held = crate::parallel::sum_indexed(p.len(), glam::DVec2::ZERO, |i| {
+            if !free(i) {
+                return glam::DVec2::ZERO;
+            }
+            let k = 0.5 * p.masses[i] * p.velocities[i].length_squared()
+                + 0.5 * p.inertias[i] * p.angular_velocities[i].length_squared();
+            let mut u = -p.masses[i] * g.dot(p.positions[i]);
+            if let Some(w) = &water {
+                u += buoyancy_potential(w, p.positions[i].z, p.radii[i], p.volumes[i]);
+            }
+            glam::DVec2::new(k, u)
+        });
+        let (kinetic, potential) = (held.x, held.y);
+        let bonds = self.bond_elastic_energy();
+        let m = self.material;
+        let law = |kn: Real, friction: Real| ContactLaw {
+            normal_stiffness: kn,
+            tangential_stiffness: kn / (2.0 * (1.0 + m.poisson)),
+            damping_ratio: 0.0,
+            friction,
+        };
+        let c = &self.neighbours.contacts;
+        let contacts = crate::parallel::sum_indexed(c.len(), 0.0, |k| {
+            let (i, j) = (c.a[k] as usize, c.b[k] as usize);
+            match contact_sphere_sphere(p.positions[i], p.radii[i], p.positions[j], p.radii[j]) {
+                Some((overlap, _, _)) => law(sphere_sphere_stiffness(m.modulus, p.radii[i], p.radii[j]), m.friction)
+                    .stored_energy(overlap, c.springs[k]),
+                None => 0.0,
+            }
+        });
+        let np = self.planes.len();
+        let walls = crate::parallel::sum_indexed(p.len(), 0.0, |i| {
+            let mut e = 0.0;
+            for (k, pl) in self.planes.iter().enumerate() {
+                if let Some((overlap, _)) = contact_sphere_plane(p.positions[i], p.radii[i], pl.point, pl.normal) {
+                    e += law(sphere_wall_stiffness(m.modulus, p.radii[i]), pl.friction)
+                        .stored_energy(overlap, self.plane_springs[i * np + k]);
                 }
-            })
+            }
+            e
+        });
+        let meshes: Real = self
+            .structures
+            .iter()
+            .flat_map(|s| s.outputs.iter().zip(&s.candidates.active))
+            .filter(|(o, i)| o.in_contact && free(**i as usize))
+            .map(|(o, _)| o.stored)
+            .sum();
+        EnergyState { kinetic, elastic: bonds + contacts + walls + meshes, potential }
     }
 
     /// Slot of each stable label.
@@ -851,6 +995,10 @@ impl World {
         std::mem::take(&mut self.breaks)
     }
 }
+
+/// What one chunk of the bond pass returns: its failures (bond index, event), and the energy
+/// its dashpots and its failures took out, J.
+type ChunkBreaks = (Vec<(usize, BondBreak)>, Real, Real);
 
 /// Force and moment on one element from its pair entries (bonds or contacts) in incidence
 /// order: the first element of a pair gets (F, M), the second (−F, −M + d × F), d from first to

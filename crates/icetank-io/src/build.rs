@@ -34,6 +34,12 @@ pub struct BuildInfo {
     /// Tow time at which the structure is fully in the ice, s.
     pub fully_in_ice_s: f64,
     pub window_s: [f64; 2],
+    /// Tow time at which the structure's front at the ice's depth reaches the ice edge, s
+    /// (geometric estimate; None for a structure that never reaches it).
+    pub first_contact_s: Option<f64>,
+    /// Time from the first contact until the widest section at the ice's depth reaches the
+    /// edge, s: the structure is fully engaged then.
+    pub engage_s: f64,
     pub memory_bytes: u64,
     /// Bond strengths the run uses, Pa (given, or calibrated).
     pub bond_normal_strength_pa: f64,
@@ -61,6 +67,13 @@ pub struct RunPlan {
     pub frame_interval: f64,
     pub snapshot_times: Vec<f64>,
     pub window: [f64; 2],
+    /// True when the case gives run.window; else the summary starts the window at the first
+    /// contact seen in the run plus `engage`.
+    pub window_given: bool,
+    /// See [`BuildInfo::engage_s`].
+    pub engage: f64,
+    /// Geometric first contact, s.
+    pub first_contact: Option<f64>,
     /// Concentration the broken-ice field reached (fraction; None for level ice), for the summary.
     pub ice_concentration: Option<f64>,
 }
@@ -221,7 +234,7 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
     world.structures.push(structure);
     // The front of the structure within the ice's depth (a raked stem may overhang above it).
     let band = (bottom - radius, bottom + thickness + radius);
-    let front = front_in_band(&world.structures[0].mesh, band).unwrap_or(hi.x);
+    let (front, widest) = section_in_band(&world.structures[0].mesh, band).unwrap_or((hi.x, hi.x));
     if start.x + front > ice.edge_x - radius {
         warnings.push(format!(
             "the structure's front at the ice's depth (x = {:.3} m) starts inside the ice (edge at x = {:.3} m): \
@@ -276,14 +289,32 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
             }
         }
     }
-    // Fully in the ice: the structure's widest section (the foremost vertex of largest |y|)
-    // has passed the ice edge; loads build up until then.
-    let mesh = &world.structures[0].mesh;
-    let y_max = mesh.vertices.iter().map(|v| v.y.abs()).fold(0.0, f64::max);
-    let x_widest =
-        mesh.vertices.iter().filter(|v| v.y.abs() >= 0.99 * y_max).map(|v| v.x).fold(f64::NEG_INFINITY, f64::max);
-    let fully_in_ice =
-        if s.speed > 0.0 { ((ice.edge_x - (start.x + x_widest)) / s.speed + 0.5 * s.ramp).max(0.0) } else { 0.0 };
+    // First contact: the structure's front at the ice's depth reaches the ice edge. Fully
+    // engaged: its widest section there has reached it too (SPEC §2.10); the statistics start
+    // then, never before the first contact.
+    // First contact, layer by layer: the structure's front within a layer's elements (their
+    // centre ± R) reaches the foremost element of that layer (the layers of a sheet are
+    // offset in x, and a raked stem meets the top layer first). The widest section is taken
+    // over the ice's own depth.
+    let widest = section_in_band(&world.structures[0].mesh, (bottom, bottom + thickness)).map_or(widest, |s| s.1);
+    let mut layer_fronts: Vec<(f64, f64)> = Vec::new();
+    for (x, r) in world.particles.positions.iter().zip(&world.particles.radii) {
+        match layer_fronts.iter_mut().find(|(z, _)| (z - x.z).abs() < 0.5 * r) {
+            Some(l) => l.1 = l.1.min(x.x - r),
+            None => layer_fronts.push((x.z, x.x - r)),
+        }
+    }
+    let gap = layer_fronts
+        .iter()
+        .filter_map(|&(z, x_ice)| {
+            let f = section_in_band(&world.structures[0].mesh, (z - radius, z + radius))?.0;
+            Some(x_ice - (start.x + f))
+        })
+        .reduce(f64::min)
+        .unwrap_or(ice.edge_x - (start.x + front));
+    let tow_time = |distance: f64| time_to_travel(distance, s.speed, s.ramp);
+    let first_contact = tow_time(gap);
+    let fully_in_ice = tow_time(ice.edge_x - (start.x + widest)).max(first_contact);
     let window = match c.run.window {
         Some(w) => w,
         None if fully_in_ice < c.run.duration => [fully_in_ice, c.run.duration],
@@ -315,6 +346,12 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
         clamp_distances_m: clamp_distances,
         fully_in_ice_s: fully_in_ice,
         window_s: window,
+        first_contact_s: first_contact.is_finite().then_some(first_contact),
+        engage_s: if fully_in_ice.is_finite() && first_contact.is_finite() {
+            fully_in_ice - first_contact
+        } else {
+            0.0
+        },
         memory_bytes: (n as u64) * 330 + (nb as u64) * 130,
         bond_normal_strength_pa: bond_parameters.normal_strength,
         bond_shear_strength_pa: bond_parameters.shear_strength,
@@ -332,6 +369,9 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
         frame_interval: c.run.frame_interval,
         snapshot_times,
         window,
+        window_given: c.run.window.is_some(),
+        engage: info.engage_s,
+        first_contact: info.first_contact_s,
         ice_concentration: info.ice_concentration,
     };
     Ok(Built { world, info, plan })
@@ -377,26 +417,46 @@ fn structure_mesh(lc: &LoadedCase, warnings: &mut Vec<String>) -> Result<TriMesh
     })
 }
 
-/// Largest x of the mesh between heights band.0 and band.1 (body frame), from the triangle
-/// edges: vertices inside the band and the points where edges cross its planes.
-fn front_in_band(mesh: &TriMesh, band: (f64, f64)) -> Option<f64> {
-    let mut best: Option<f64> = None;
-    let mut take = |x: f64| best = Some(best.map_or(x, |b: f64| b.max(x)));
+/// Tow time at which a structure towed at `speed` after a raised-cosine ramp of `ramp`
+/// seconds has travelled `distance` (0 for a distance ≤ 0, infinite when it never moves).
+pub fn time_to_travel(distance: f64, speed: f64, ramp: f64) -> f64 {
+    if distance <= 0.0 {
+        return 0.0;
+    }
+    if speed <= 0.0 {
+        return f64::INFINITY;
+    }
+    // During the ramp x(t) = v (t/2 − T/(2π) sin(π t/T)); after it x = v (t − T/2).
+    if ramp <= 0.0 || distance >= 0.5 * speed * ramp {
+        return distance / speed + 0.5 * ramp;
+    }
+    let x = |t: f64| speed * (0.5 * t - ramp / (2.0 * std::f64::consts::PI) * (std::f64::consts::PI * t / ramp).sin());
+    let (mut lo, mut hi) = (0.0, ramp);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if x(mid) < distance { lo = mid } else { hi = mid }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The section of the mesh between heights band.0 and band.1 (body frame): its front (largest
+/// x) and the x of its widest part (the foremost point of largest |y|), from the vertices
+/// inside the band and the points where edges cross its planes.
+fn section_in_band(mesh: &TriMesh, band: (f64, f64)) -> Option<(f64, f64)> {
+    let mut points: Vec<Vec3> = Vec::new();
     for t in &mesh.triangles {
         let (a, b, c) = mesh.corners(t);
         for (p, q) in [(a, b), (b, c), (c, a)] {
-            for v in [p, q] {
-                if v.z >= band.0 && v.z <= band.1 {
-                    take(v.x);
-                }
-            }
+            points.extend([p, q].into_iter().filter(|v| v.z >= band.0 && v.z <= band.1));
             for z in [band.0, band.1] {
                 if (p.z - z) * (q.z - z) < 0.0 {
-                    let s = (z - p.z) / (q.z - p.z);
-                    take(p.x + (q.x - p.x) * s);
+                    points.push(p + (q - p) * ((z - p.z) / (q.z - p.z)));
                 }
             }
         }
     }
-    best
+    let front = points.iter().map(|p| p.x).reduce(f64::max)?;
+    let y_max = points.iter().map(|p| p.y.abs()).fold(0.0, f64::max);
+    let widest = points.iter().filter(|p| p.y.abs() >= 0.99 * y_max).map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
+    Some((front, widest))
 }

@@ -156,6 +156,7 @@ pub struct IceMaterial {
     /// Bond disk radius over element radius λ̄.
     #[serde(default = "unit")]
     pub bond_radius_ratio: f64,
+
     /// Measured strengths to calibrate the bond strengths against (virtual tests at the case's
     /// resolution, run once and cached; see docs/calibration.md).
     #[serde(default)]
@@ -387,6 +388,9 @@ pub struct RunSpec {
     /// in the ice to the end).
     #[serde(default)]
     pub window: Option<[f64; 2]>,
+    /// How load peaks are found: "drop" (failure events, the default) or "prominence".
+    #[serde(default)]
+    pub peaks: Option<String>,
     /// Checkpoint interval: simulated seconds (a number) or wall clock ("30s", "10min").
     #[serde(default)]
     pub checkpoint_every: Option<toml::Value>,
@@ -780,6 +784,11 @@ pub fn validate(c: &Case) -> Result<(), (String, String)> {
             "run.window".into(),
             format!("[{a}, {b}] is not valid: give [t0, t1] with t0 < t1 (s of tow time)"),
         ));
+    }
+    if let Some(p) = &r.peaks
+        && icetank_core::analysis::stats::PeakRule::by_name(p).is_none()
+    {
+        return Err(("run.peaks".into(), format!("\"{p}\" is not a peak rule: give \"drop\" or \"prominence\"")));
     }
     if let Some(v) = &r.checkpoint_every {
         crate::checkpoint::Interval::parse(v).map_err(|m| ("run.checkpoint_every".to_string(), m))?;

@@ -72,6 +72,9 @@ pub struct RecorderState {
     pub snapshots_written: u64,
     /// Wall time of the run before this checkpoint, s.
     pub wall_s: f64,
+    pub energy_rows: u64,
+    pub energy_reference: Option<crate::recorders::EnergyReference>,
+    pub extremes: crate::recorders::Extremes,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]

@@ -119,6 +119,54 @@ pub fn plot_loads(
 }
 
 /// Colour of an element by its intact-bond fraction: white-blue intact ice to dark red rubble.
+/// energy.png: the budget of the ice over tow time (work, dissipated, kinetic, elastic, the
+/// change of potential energy and the residual), J.
+pub fn plot_energy(path: &Path, h: &crate::report::EnergyHistory, title: &str) -> Result<(), IoError> {
+    fonts();
+    let e = err(path);
+    let root = BitMapBackend::new(path, (1200, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let series = [
+        ("work_j", "work of the structures", RGBColor(0, 0, 0)),
+        ("dissipated_j", "dissipated", RGBColor(200, 30, 30)),
+        ("fracture_j", "of which fracture", RGBColor(230, 140, 30)),
+        ("kinetic_j", "kinetic", RGBColor(30, 60, 200)),
+        ("elastic_j", "elastic", RGBColor(30, 140, 30)),
+        ("potential_j", "potential (change)", RGBColor(140, 60, 160)),
+        ("residual_j", "residual", RGBColor(120, 120, 120)),
+    ];
+    let Some(t) = h.column("time_s") else {
+        return Err(IoError::Other(format!("{}: energy.csv has no time_s column", path.display())));
+    };
+    let (t0, t1) = range(t.iter().copied());
+    let (y0, y1) = range(series.iter().filter_map(|(c, _, _)| h.column(c)).flatten().copied().chain([0.0]));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(t0..t1, y0..y1)
+        .map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_desc("tow time (s)")
+        .y_desc("energy since the tow started (J)")
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(&e)?;
+    for (column, label, c) in series {
+        if let Some(v) = h.column(column) {
+            chart
+                .draw_series(LineSeries::new(t.iter().copied().zip(v.iter().copied()), c.stroke_width(2)))
+                .map_err(&e)?
+                .label(label)
+                .legend(legend_line(c));
+        }
+    }
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, path)?;
+    root.present().map_err(&e)
+}
+
 fn bond_colour(fraction: f64) -> RGBColor {
     let f = fraction.clamp(0.0, 1.0);
     let lerp = |a: f64, b: f64| (a + (b - a) * f) as u8;
@@ -264,9 +312,10 @@ pub fn plot_overlay(
 }
 
 /// Mean resistance against a swept value, with ±1 std bars, and an optional reference curve.
+/// Sweep plot: `points` are (x, mean, interval low, interval high).
 pub fn plot_sweep(
     path: &Path,
-    points: &[(f64, f64, f64)],
+    points: &[(f64, f64, f64, f64)],
     reference: Option<(&str, Vec<(f64, f64)>)>,
     title: &str,
     x_desc: &str,
@@ -279,7 +328,7 @@ pub fn plot_sweep(
     let (y0, y1) = range(
         points
             .iter()
-            .flat_map(|p| [p.1 - p.2, p.1 + p.2])
+            .flat_map(|p| [p.2, p.3])
             .chain([0.0])
             .chain(reference.iter().flat_map(|r| r.1.iter().map(|p| p.1))),
     );
@@ -305,12 +354,12 @@ pub fn plot_sweep(
             .legend(legend_line(BLUE));
     }
     chart
-        .draw_series(points.iter().map(|&(x, m, s)| ErrorBar::new_vertical(x, m - s, m, m + s, RED.filled(), 10)))
+        .draw_series(points.iter().map(|&(x, m, lo, hi)| ErrorBar::new_vertical(x, lo, m, hi, RED.filled(), 10)))
         .map_err(&e)?;
     chart
-        .draw_series(points.iter().map(|&(x, m, _)| Circle::new((x, m), 5, RED.filled())))
+        .draw_series(points.iter().map(|&(x, m, _, _)| Circle::new((x, m), 5, RED.filled())))
         .map_err(&e)?
-        .label("icetank (mean ± std over the window)")
+        .label("icetank (mean over the window, 95 % interval of the mean)")
         .legend(|(x, y)| Circle::new((x + 10, y), 5, RED.filled()));
     draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, path)?;
     root.present().map_err(&e)

@@ -23,6 +23,12 @@ pub struct LoadAccumulator {
     pub sample: u64,
 }
 
+/// Flushes a recorder's file to the disk.
+fn flush_synced(file: &mut BufWriter<File>, path: &Path) -> Result<(), IoError> {
+    file.flush().map_err(|e| IoError::file(path, e))?;
+    file.get_ref().sync_data().map_err(|e| IoError::file(path, e))
+}
+
 /// Opens a CSV for appending after cutting it back to its header and `rows` data rows.
 fn open_truncated(path: &Path, header: &str, rows: u64) -> Result<BufWriter<File>, IoError> {
     let err = |e| IoError::file(path, e);
@@ -103,8 +109,106 @@ impl LoadRecorder {
     }
 
     pub fn flush(&mut self) -> Result<(), IoError> {
-        self.file.flush().map_err(|e| IoError::file(&self.path, e))?;
-        self.file.get_ref().sync_data().map_err(|e| IoError::file(&self.path, e))
+        flush_synced(&mut self.file, &self.path)
+    }
+}
+
+pub const ENERGY_HEADER: &str = "time_s,work_j,dissipated_j,bond_damping_j,contact_damping_j,friction_j,drag_j,fracture_j,kinetic_j,elastic_j,potential_j,residual_j";
+
+/// The budget's reference: the ledger and the state when the tow started.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EnergyReference {
+    pub ledger: icetank_core::energy::EnergyLedger,
+    pub state: icetank_core::energy::EnergyState,
+}
+
+/// energy.csv: the energy budget of the ice since the tow started, J, one row per load
+/// sample: work of the structures; what was dissipated, in all and by mechanism; kinetic and
+/// elastic energy held (absolute); the change of potential energy (gravity and buoyancy); and
+/// the residual work − (dissipated + Δkinetic + Δelastic + Δpotential).
+pub struct EnergyRecorder {
+    file: BufWriter<File>,
+    path: PathBuf,
+    pub rows: u64,
+    pub reference: Option<EnergyReference>,
+}
+
+impl EnergyRecorder {
+    pub fn open(path: &Path, rows: u64, reference: Option<EnergyReference>) -> Result<Self, IoError> {
+        Ok(EnergyRecorder { file: open_truncated(path, ENERGY_HEADER, rows)?, path: path.into(), rows, reference })
+    }
+
+    /// Fixes the reference at the start of the tow (once).
+    pub fn start(&mut self, world: &World) {
+        if self.reference.is_none() {
+            self.reference = Some(EnergyReference { ledger: world.energy, state: world.energy_state() });
+        }
+    }
+
+    /// The budget from the start of the tow to now.
+    pub fn balance(&self, world: &World) -> Option<icetank_core::energy::EnergyBalance> {
+        let r = self.reference?;
+        Some(icetank_core::energy::EnergyBalance::new(r.ledger, r.state, world.energy, world.energy_state()))
+    }
+
+    pub fn record(&mut self, t: f64, world: &World) -> Result<(), IoError> {
+        let Some(b) = self.balance(world) else { return Ok(()) };
+        let l = &b.ledger;
+        writeln!(
+            self.file,
+            "{t:.6},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+            l.work,
+            l.dissipated(),
+            l.bond_damping,
+            l.contact_damping,
+            l.friction,
+            l.drag,
+            l.fracture,
+            b.end.kinetic,
+            b.end.elastic,
+            b.end.potential - b.start.potential,
+            b.residual()
+        )
+        .map_err(|e| IoError::file(&self.path, e))?;
+        self.rows += 1;
+        Ok(())
+    }
+
+    pub fn flush(&mut self) -> Result<(), IoError> {
+        flush_synced(&mut self.file, &self.path)
+    }
+}
+
+/// The fastest free element and the highest one above the water over a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Extremes {
+    pub max_speed: Extreme,
+    pub max_height: Extreme,
+}
+
+/// One extreme: the value, the tow time it was seen at (s) and the element's label.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Extreme {
+    pub value: f64,
+    pub time_s: f64,
+    pub element: u32,
+}
+
+impl Extremes {
+    /// Looks at every free element now (tow time `t`, water level `level`).
+    pub fn observe(&mut self, world: &World, t: f64, level: f64) {
+        let p = &world.particles;
+        let free = (0..p.len()).filter(|&i| p.kinds[i] == icetank_core::particles::ParticleKind::Free);
+        for i in free {
+            let speed = p.velocities[i].length();
+            if speed > self.max_speed.value {
+                self.max_speed = Extreme { value: speed, time_s: t, element: p.labels[i] };
+            }
+            let height = p.positions[i].z - level;
+            if height > self.max_height.value {
+                self.max_height = Extreme { value: height, time_s: t, element: p.labels[i] };
+            }
+        }
     }
 }
 
@@ -143,8 +247,7 @@ impl BreakRecorder {
     }
 
     pub fn flush(&mut self) -> Result<(), IoError> {
-        self.file.flush().map_err(|e| IoError::file(&self.path, e))?;
-        self.file.get_ref().sync_data().map_err(|e| IoError::file(&self.path, e))
+        flush_synced(&mut self.file, &self.path)
     }
 }
 

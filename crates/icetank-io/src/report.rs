@@ -63,14 +63,51 @@ pub fn read_loads(path: &Path) -> Result<LoadHistory, IoError> {
     Ok(h)
 }
 
+/// energy.csv as columns: its header names and one vector per column.
+#[derive(Clone, Debug, Default)]
+pub struct EnergyHistory {
+    pub names: Vec<String>,
+    pub columns: Vec<Vec<f64>>,
+}
+
+impl EnergyHistory {
+    pub fn column(&self, name: &str) -> Option<&[f64]> {
+        self.names.iter().position(|n| n == name).map(|k| &self.columns[k][..])
+    }
+}
+
+/// Reads energy.csv.
+pub fn read_energy(path: &Path) -> Result<EnergyHistory, IoError> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| IoError::Other(format!("{}: {e}", path.display())))?;
+    let names: Vec<String> =
+        r.headers().map_err(|e| IoError::Other(format!("{}: {e}", path.display())))?.iter().map(String::from).collect();
+    let mut columns = vec![Vec::new(); names.len()];
+    for (row, rec) in r.records().enumerate() {
+        let rec = rec.map_err(|e| IoError::Other(format!("{}: row {}: {e}", path.display(), row + 2)))?;
+        for (k, field) in rec.iter().enumerate().take(names.len()) {
+            let v = field.trim().parse::<f64>().map_err(|_| {
+                IoError::Other(format!("{}: row {}: `{field}` is not a number", path.display(), row + 2))
+            })?;
+            columns[k].push(v);
+        }
+    }
+    Ok(EnergyHistory { names, columns })
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ComponentStats {
     pub mean: f64,
+    /// 95 % interval of the mean from the history's autocorrelation (batch means).
+    pub mean_ci95: Option<[f64; 2]>,
     pub std: f64,
     pub max: f64,
     pub min: f64,
     pub mean_peak: f64,
     pub n_peaks: usize,
+    /// 95 % interval of the mean peak across events.
+    pub mean_peak_ci95: Option<[f64; 2]>,
+    /// Mean time between failure events, s.
+    pub mean_failure_period_s: Option<f64>,
     pub dominant_frequency_hz: f64,
 }
 
@@ -78,11 +115,14 @@ impl From<Statistics> for ComponentStats {
     fn from(s: Statistics) -> Self {
         ComponentStats {
             mean: s.mean,
+            mean_ci95: s.mean_ci95,
             std: s.std,
             max: s.max,
             min: s.min,
             mean_peak: s.mean_peak,
             n_peaks: s.n_peaks,
+            mean_peak_ci95: s.mean_peak_ci95,
+            mean_failure_period_s: s.mean_failure_period,
             dominant_frequency_hz: s.dominant_frequency,
         }
     }
@@ -91,7 +131,13 @@ impl From<Statistics> for ComponentStats {
 /// Ice resistance: the positive magnitude −F_x of the load on a structure towed in +x.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct IceLoad {
+    /// Peaks of the ice load under the statistics' peak rule.
+    pub n_peaks: usize,
+    pub mean_peak_ci95: Option<[f64; 2]>,
+    pub mean_failure_period_s: Option<f64>,
     pub mean: f64,
+    /// 95 % interval of the mean from the history's autocorrelation (batch means).
+    pub mean_ci95: Option<[f64; 2]>,
     pub max: f64,
     pub mean_peak: f64,
     pub std: f64,
@@ -105,6 +151,58 @@ pub struct StatsReport {
     pub load: BTreeMap<String, ComponentStats>,
     pub ice_load_n: IceLoad,
     pub peak_rule: PeakRule,
+}
+
+/// Tow time of the first sample in contact: the first with a contact in the `contacts`
+/// column, or, for a history without contact counts (basin data), the first nonzero load.
+pub fn first_contact(h: &LoadHistory) -> Option<f64> {
+    let counted = h.contacts.iter().any(|&c| c > 0.0);
+    (0..h.times.len())
+        .find(|&k| if counted { h.contacts[k] > 0.0 } else { (0..3).any(|c| h.components[c][k] != 0.0) })
+        .map(|k| h.times[k])
+}
+
+/// The statistics window and how it was chosen.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct WindowChoice {
+    pub window_s: [f64; 2],
+    pub rule: String,
+    /// First contact seen in the history, s.
+    pub first_contact_s: Option<f64>,
+}
+
+/// The default window (SPEC §2.10): from the first contact in the history plus `engage`
+/// seconds (the time the structure needs to bring its widest section at the ice's depth to
+/// the ice edge) to the end; `given` wins when there is one.
+pub fn choose_window(h: &LoadHistory, engage: f64, given: Option<[f64; 2]>) -> WindowChoice {
+    let first_contact_s = first_contact(h);
+    let end = h.times.last().copied().unwrap_or(0.0);
+    if let Some(w) = given {
+        return WindowChoice { window_s: w, rule: "given (run.window or --window)".into(), first_contact_s };
+    }
+    match first_contact_s {
+        None => WindowChoice {
+            window_s: [0.5 * end, end],
+            rule: "no contact in the history: the second half of it".into(),
+            first_contact_s,
+        },
+        Some(t) if t + engage < end => WindowChoice {
+            window_s: [t + engage, end],
+            rule: format!(
+                "from contact: the first contact at {t:.3} s plus {engage:.3} s for the widest section at the ice's \
+                 depth to reach the ice edge, to the end"
+            ),
+            first_contact_s,
+        },
+        Some(t) => WindowChoice {
+            window_s: [t.min(end - 1e-9), end],
+            rule: format!(
+                "from the first contact at {t:.3} s: the structure is not fully engaged ({engage:.3} s more) before \
+                 the end"
+            ),
+            first_contact_s,
+        },
+    }
 }
 
 /// Statistics of every component over [t0, t1] (tow time).
@@ -132,7 +230,11 @@ pub fn stats_report(h: &LoadHistory, w: [f64; 2], rule: &PeakRule) -> Result<Sta
         samples: r.len(),
         load,
         ice_load_n: IceLoad {
+            n_peaks: s.n_peaks,
+            mean_peak_ci95: s.mean_peak_ci95,
+            mean_failure_period_s: s.mean_failure_period,
             mean: s.mean,
+            mean_ci95: s.mean_ci95,
             max: s.max,
             mean_peak: s.mean_peak,
             std: s.std,

@@ -5,7 +5,7 @@ use crate::build::{Built, RunPlan};
 use crate::case::LoadedCase;
 use crate::checkpoint::{Checkpoint, Interval, RecorderState, read_checkpoint, write_checkpoint};
 use crate::error::IoError;
-use crate::recorders::{BreakRecorder, FrameRecorder, LoadRecorder};
+use crate::recorders::{BreakRecorder, EnergyRecorder, Extremes, FrameRecorder, LoadRecorder};
 use crate::report::{lindqvist_for_case, read_loads, stats_report};
 use icetank_core::World;
 use icetank_core::analysis::stats::PeakRule;
@@ -74,6 +74,14 @@ pub struct Summary {
     pub threads: usize,
     pub particle_steps_per_s: f64,
     pub window_s: [f64; 2],
+    /// How the window was chosen.
+    pub window_rule: String,
+    /// First contact seen in loads.csv, s of tow time.
+    pub first_contact_s: Option<f64>,
+    /// First contact estimated from the geometry and the speed ramp, s.
+    pub first_contact_geometric_s: Option<f64>,
+    /// How the peaks (and so `mean_peak`) were found.
+    pub peak_rule: PeakRule,
     pub load: std::collections::BTreeMap<String, crate::report::ComponentStats>,
     pub ice_load_n: crate::report::IceLoad,
     pub bonds: BondCounts,
@@ -81,8 +89,68 @@ pub struct Summary {
     pub ice_concentration: Option<f64>,
     pub lindqvist: Option<crate::report::LindqvistReport>,
     pub full_scale: Option<FullScale>,
+    /// The energy budget of the ice from the start of the tow to the end, J.
+    pub energy: Option<EnergySummary>,
+    pub elements: ElementExtremes,
     pub units: String,
     pub warnings: Vec<String>,
+}
+
+/// The energy budget at the end of a run (SPEC §4), J: work of the structures, what was
+/// dissipated (in all and by mechanism), kinetic and elastic energy held at the start of the
+/// tow and at the end, the change of potential energy, and the residual
+/// work − (dissipated + Δkinetic + Δelastic + Δpotential).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct EnergySummary {
+    pub work_j: f64,
+    pub dissipated_j: f64,
+    pub bond_damping_j: f64,
+    pub contact_damping_j: f64,
+    pub friction_j: f64,
+    pub drag_j: f64,
+    pub fracture_j: f64,
+    pub kinetic_j: f64,
+    pub kinetic_start_j: f64,
+    pub elastic_j: f64,
+    pub elastic_start_j: f64,
+    pub potential_j: f64,
+    pub residual_j: f64,
+    /// residual_j / work_j.
+    pub residual_fraction: f64,
+}
+
+impl From<icetank_core::energy::EnergyBalance> for EnergySummary {
+    fn from(b: icetank_core::energy::EnergyBalance) -> Self {
+        let l = &b.ledger;
+        EnergySummary {
+            work_j: l.work,
+            dissipated_j: l.dissipated(),
+            bond_damping_j: l.bond_damping,
+            contact_damping_j: l.contact_damping,
+            friction_j: l.friction,
+            drag_j: l.drag,
+            fracture_j: l.fracture,
+            kinetic_j: b.end.kinetic,
+            kinetic_start_j: b.start.kinetic,
+            elastic_j: b.end.elastic,
+            elastic_start_j: b.start.elastic,
+            potential_j: b.end.potential - b.start.potential,
+            residual_j: b.residual(),
+            residual_fraction: if l.work != 0.0 { b.residual() / l.work } else { 0.0 },
+        }
+    }
+}
+
+/// The fastest free element and the highest above the water over the whole run.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ElementExtremes {
+    pub max_speed_m_s: f64,
+    pub max_speed_time_s: f64,
+    pub max_speed_element: u32,
+    pub max_height_m: f64,
+    pub max_height_time_s: f64,
+    pub max_height_element: u32,
+    pub note: String,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -118,7 +186,7 @@ pub fn run_case(
     let dir = &opts.out;
     std::fs::create_dir_all(dir).map_err(|e| IoError::file(dir, e))?;
     // A directory that holds a summary is a finished run; a rerun replaces its outputs.
-    for f in ["summary.json", "checkpoint.bin", "checkpoint.prev.bin", "loads.png", "frames.pvd"] {
+    for f in ["summary.json", "checkpoint.bin", "checkpoint.prev.bin", "loads.png", "energy.png", "frames.pvd"] {
         let _ = std::fs::remove_file(dir.join(f));
     }
     let _ = std::fs::remove_dir_all(dir.join("frames"));
@@ -257,6 +325,9 @@ fn drive(
         state.load_accumulator.clone(),
     )?;
     let mut breaks = BreakRecorder::open(&dir.join("bond_breaks.csv"), state.break_rows)?;
+    let mut energy = EnergyRecorder::open(&dir.join("energy.csv"), state.energy_rows, state.energy_reference)?;
+    let mut extremes = state.extremes;
+    let level = world.water.map(|w| w.level).unwrap_or(0.0);
     let frame_times_done: Vec<f64> = (0..state.frames_written).map(|k| k as f64 * plan.frame_interval).collect();
     let mut frames = FrameRecorder::open(dir, frame_times_done)?;
     let snap_dir = dir.join("snapshots");
@@ -274,12 +345,15 @@ fn drive(
     let checkpoint = |world: &World,
                       loads: &mut LoadRecorder,
                       breaks: &mut BreakRecorder,
+                      energy: &mut EnergyRecorder,
+                      extremes: Extremes,
                       frames: &FrameRecorder,
                       snaps: u64,
                       wall: f64|
      -> Result<(), IoError> {
         loads.flush()?;
         breaks.flush()?;
+        energy.flush()?;
         let cp = Checkpoint {
             world: world.clone(),
             recorders: RecorderState {
@@ -289,6 +363,9 @@ fn drive(
                 frames_written: frames.times.len() as u64,
                 snapshots_written: snaps,
                 wall_s: wall,
+                energy_rows: energy.rows,
+                energy_reference: energy.reference,
+                extremes,
             },
         };
         write_checkpoint(dir, &cp)
@@ -304,7 +381,11 @@ fn drive(
             if !new_breaks.is_empty() {
                 breaks.record(plan.settle, &new_breaks)?;
             }
+            if world.steps.is_multiple_of(world.params.guard_every.max(1)) {
+                extremes.observe(world, t, level);
+            }
             if t > -0.5 * dt {
+                energy.start(world);
                 if let Some(l) = world.structures.first().map(|s| s.load)
                     && !(l.force.is_finite() && l.moment.is_finite())
                 {
@@ -315,7 +396,11 @@ fn drive(
                     ))
                     .into());
                 }
+                let rows = loads.rows;
                 loads.record(t, world)?;
+                if loads.rows > rows {
+                    energy.record(t, world)?;
+                }
                 if plan.frame_interval > 0.0 {
                     let next = frames.times.len() as f64 * plan.frame_interval;
                     if t >= next - 0.5 * dt && next <= plan.duration + 0.5 * dt {
@@ -343,6 +428,8 @@ fn drive(
                     world,
                     &mut loads,
                     &mut breaks,
+                    &mut energy,
+                    extremes,
                     &frames,
                     snapshots_written,
                     wall_before + started.elapsed().as_secs_f64(),
@@ -371,6 +458,7 @@ fn drive(
     })();
     loads.flush()?;
     breaks.flush()?;
+    energy.flush()?;
     if let Err(e) = result {
         set_status(dir, &format!("failed: {e}"))?;
         return Err(e);
@@ -387,7 +475,9 @@ fn drive(
         return Ok(RunOutcome::Interrupted { steps: world.steps });
     }
     let wall = wall_before + started.elapsed().as_secs_f64();
-    let summary = summarise(lc, dir, world, plan, warnings, wall, opts.threads)?;
+    extremes.observe(world, world.time - plan.settle, level);
+    let budget = energy.balance(world).map(EnergySummary::from);
+    let summary = summarise(lc, dir, world, plan, warnings, wall, opts.threads, budget, extremes)?;
     let p = dir.join("summary.json");
     let json = serde_json::to_string_pretty(&summary).map_err(|e| IoError::Other(e.to_string()))?;
     std::fs::write(&p, json + "\n").map_err(|e| IoError::file(&p, e))?;
@@ -395,6 +485,7 @@ fn drive(
     Ok(RunOutcome::Finished(Box::new(summary)))
 }
 
+#[allow(clippy::too_many_arguments)]
 fn summarise(
     lc: &LoadedCase,
     dir: &Path,
@@ -403,15 +494,24 @@ fn summarise(
     mut warnings: Vec<String>,
     wall: f64,
     threads: usize,
+    energy: Option<EnergySummary>,
+    extremes: Extremes,
 ) -> Result<Summary, IoError> {
     let h = read_loads(&dir.join("loads.csv"))?;
-    let report = stats_report(&h, plan.window, &PeakRule::default())?;
+    let choice = crate::report::choose_window(&h, plan.engage, plan.window_given.then_some(plan.window));
+    let rule = peak_rule(&lc.case);
+    let report = stats_report(&h, choice.window_s, &rule)?;
     crate::plots::plot_loads(
         &dir.join("loads.png"),
         &h,
-        plan.window,
+        choice.window_s,
         Some(report.ice_load_n.mean),
         &format!("{} ({}): ice load on the structure", lc.case.name, lc.preset.as_deref().unwrap_or("as written")),
+    )?;
+    crate::plots::plot_energy(
+        &dir.join("energy.png"),
+        &crate::report::read_energy(&dir.join("energy.csv"))?,
+        &format!("{} ({}): energy budget of the ice", lc.case.name, lc.preset.as_deref().unwrap_or("as written")),
     )?;
     let c = &lc.case;
     let lindqvist = match lindqvist_for_case(c) {
@@ -457,6 +557,10 @@ fn summarise(
         threads,
         particle_steps_per_s: n as f64 * world.steps as f64 / wall.max(1e-9),
         window_s: report.window_s,
+        window_rule: choice.rule,
+        first_contact_s: choice.first_contact_s,
+        first_contact_geometric_s: plan.first_contact,
+        peak_rule: rule,
         load: report.load,
         ice_load_n: report.ice_load_n,
         bonds: BondCounts { initial: world.bonds.len(), broken: world.broken },
@@ -464,13 +568,24 @@ fn summarise(
         ice_concentration: plan.ice_concentration,
         lindqvist,
         full_scale,
+        energy,
+        elements: ElementExtremes {
+            max_speed_m_s: extremes.max_speed.value,
+            max_speed_time_s: extremes.max_speed.time_s,
+            max_speed_element: extremes.max_speed.element,
+            max_height_m: extremes.max_height.value,
+            max_height_time_s: extremes.max_height.time_s,
+            max_height_element: extremes.max_height.element,
+            note: "over the free (unclamped) elements, sampled every 100 steps from the start of the run; \
+                   height of the element's centre above the still-water level; times are tow time"
+                .into(),
+        },
         units: "SI: m, kg, s, N, N·m, Pa; loads are the force and moment the ice exerts on the structure, moments about its reference point; times are tow time (0 at the start of the tow)".into(),
         warnings,
     })
 }
 
-/// Statistics of a finished run directory (used by `icetank stats`).
-pub fn summary_stats(dir: &Path, window: [f64; 2]) -> Result<crate::report::StatsReport, IoError> {
-    let h = read_loads(&dir.join("loads.csv"))?;
-    stats_report(&h, window, &PeakRule::default())
+/// The peak rule of a case (`run.peaks`, default: failure events).
+pub fn peak_rule(c: &crate::case::Case) -> PeakRule {
+    c.run.peaks.as_deref().and_then(PeakRule::by_name).unwrap_or_default()
 }

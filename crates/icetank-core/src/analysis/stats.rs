@@ -3,18 +3,56 @@
 use crate::math::Real;
 use serde::{Deserialize, Serialize};
 
-/// How peaks of a loading cycle are told apart (choice, documented in docs/analysis.md).
+/// How the peaks of the loading cycles are found (choice, documented in docs/analysis.md).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct PeakRule {
-    /// Smallest time between two counted peaks, s.
-    pub min_separation: Real,
-    /// Smallest prominence, as a fraction of the window's standard deviation.
-    pub min_prominence_std: Real,
+#[serde(tag = "rule", rename_all = "snake_case")]
+pub enum PeakRule {
+    /// A failure event: the largest load of a loading phase that ends in a drop of at least
+    /// `fraction` of that load within `within` seconds; only peaks above the window's mean
+    /// count (a drop from a load below the mean is not a failure of the ice sheet).
+    Drop {
+        /// Fraction of the peak the load must lose (0.5: to half the peak).
+        fraction: Real,
+        /// Time within which it must lose it, s.
+        within: Real,
+    },
+    /// Local maxima of prominence ≥ `min_prominence_std` standard deviations, thinned to one
+    /// per `min_separation` seconds (the rule before failure events).
+    Prominence {
+        /// Smallest time between two counted peaks, s.
+        min_separation: Real,
+        /// Smallest prominence, as a fraction of the window's standard deviation.
+        min_prominence_std: Real,
+    },
 }
 
 impl Default for PeakRule {
     fn default() -> Self {
-        PeakRule { min_separation: 0.1, min_prominence_std: 0.5 }
+        PeakRule::Drop { fraction: 0.5, within: 0.1 }
+    }
+}
+
+impl PeakRule {
+    /// The prominence rule with its former defaults.
+    pub fn prominence() -> Self {
+        PeakRule::Prominence { min_separation: 0.1, min_prominence_std: 0.5 }
+    }
+
+    /// `drop` or `prominence`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            PeakRule::Drop { .. } => "drop",
+            PeakRule::Prominence { .. } => "prominence",
+        }
+    }
+
+    /// The rule named `drop` or `prominence`, with its defaults.
+    pub fn by_name(name: &str) -> Option<Self> {
+        match name {
+            "drop" => Some(PeakRule::default()),
+            "prominence" => Some(PeakRule::prominence()),
+            _ => None,
+        }
     }
 }
 
@@ -22,12 +60,18 @@ impl Default for PeakRule {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Statistics {
     pub mean: Real,
+    /// 95 % interval of the mean ([`mean_ci95`]); None for fewer than 16 samples.
+    pub mean_ci95: Option<[Real; 2]>,
     pub std: Real,
     pub max: Real,
     pub min: Real,
     /// Mean of the per-cycle maxima (NaN-free: equals `max` when no peak is found).
     pub mean_peak: Real,
     pub n_peaks: usize,
+    /// 95 % interval of the mean peak across events (Student t); None below two peaks.
+    pub mean_peak_ci95: Option<[Real; 2]>,
+    /// Mean time between successive peaks, s; None below two peaks.
+    pub mean_failure_period: Option<Real>,
     /// Frequency of the largest spectral line of the demeaned signal, Hz (0 when flat).
     pub dominant_frequency: Real,
     pub samples: usize,
@@ -52,19 +96,63 @@ pub fn statistics(times: &[Real], values: &[Real], rule: &PeakRule) -> Statistic
     let std = var.sqrt();
     let max = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let min = values.iter().cloned().fold(f64::INFINITY, f64::min);
-    let peaks = find_peaks(times, values, rule.min_separation, rule.min_prominence_std * std);
-    let mean_peak =
-        if peaks.is_empty() { max } else { peaks.iter().map(|&i| values[i]).sum::<Real>() / peaks.len() as Real };
+    let peaks = match *rule {
+        PeakRule::Drop { fraction, within } => failure_peaks(times, values, fraction, within, mean),
+        PeakRule::Prominence { min_separation, min_prominence_std } => {
+            find_peaks(times, values, min_separation, min_prominence_std * std)
+        }
+    };
+    let heights: Vec<Real> = peaks.iter().map(|&i| values[i]).collect();
+    let mean_peak = if peaks.is_empty() { max } else { heights.iter().sum::<Real>() / peaks.len() as Real };
+    let (mean_peak_ci95, mean_failure_period) = if peaks.len() >= 2 {
+        let k = peaks.len() as Real;
+        let var = heights.iter().map(|h| (h - mean_peak) * (h - mean_peak)).sum::<Real>() / (k - 1.0);
+        let half = student_t_975(peaks.len() - 1) * (var / k).sqrt();
+        let span = times[peaks[peaks.len() - 1]] - times[peaks[0]];
+        (Some([mean_peak - half, mean_peak + half]), Some(span / (k - 1.0)))
+    } else {
+        (None, None)
+    };
     Statistics {
         mean,
+        mean_ci95: mean_ci95(values),
         std,
         max,
         min,
         mean_peak,
         n_peaks: peaks.len(),
+        mean_peak_ci95,
+        mean_failure_period,
         dominant_frequency: dominant_frequency(times, values),
         samples: n,
     }
+}
+
+/// Failure events: a peak is the largest load of the last `within` seconds of a loading phase
+/// at the moment the load has fallen to (1 − `fraction`) of it; the phase then ends, and the
+/// next begins at that sample. Peaks not above `floor` are not events. A sliding maximum over
+/// the trailing `within` seconds keeps it linear in the samples and independent of the rate.
+pub fn failure_peaks(times: &[Real], values: &[Real], fraction: Real, within: Real, floor: Real) -> Vec<usize> {
+    let mut events = Vec::new();
+    // Indices of the phase's samples in the trailing window with decreasing values.
+    let mut window: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
+    for i in 0..values.len() {
+        while window.front().is_some_and(|&k| times[i] - times[k] > within) {
+            window.pop_front();
+        }
+        if let Some(&top) = window.front() {
+            let peak = values[top];
+            if peak > floor && peak > 0.0 && values[i] <= (1.0 - fraction) * peak {
+                events.push(top);
+                window.clear();
+            }
+        }
+        while window.back().is_some_and(|&k| values[k] <= values[i]) {
+            window.pop_back();
+        }
+        window.push_back(i);
+    }
+    events
 }
 
 /// Peaks: local maxima whose prominence (height above the higher of the two lowest points
@@ -150,6 +238,45 @@ pub fn dominant_frequency(times: &[Real], values: &[Real]) -> Real {
     if power <= 1e-24 * n as Real { 0.0 } else { best as Real / (n as Real * dt) }
 }
 
+/// 95 % interval of the mean of an autocorrelated series, by non-overlapping batch means
+/// (choice, docs/analysis.md): the series is cut into 32 batches; while the lag-1
+/// autocorrelation of the batch means is above 2/√k (the batches are still correlated) and
+/// more than 8 batches are left, neighbouring batches are merged in pairs. Then
+/// mean ± t₀.₉₇₅(k−1) s_k/√k, s_k the standard deviation of the k batch means. None when the
+/// series has fewer than 16 samples.
+pub fn mean_ci95(values: &[Real]) -> Option<[Real; 2]> {
+    let n = values.len();
+    if n < 16 {
+        return None;
+    }
+    let mean = values.iter().sum::<Real>() / n as Real;
+    let mut k = 32.min(n / 2);
+    let batch_means = |k: usize| -> Vec<Real> {
+        (0..k)
+            .map(|b| {
+                let (lo, hi) = (b * n / k, (b + 1) * n / k);
+                values[lo..hi].iter().sum::<Real>() / (hi - lo) as Real
+            })
+            .collect()
+    };
+    let mut means = batch_means(k);
+    loop {
+        let m = means.iter().sum::<Real>() / k as Real;
+        let var = means.iter().map(|x| (x - m) * (x - m)).sum::<Real>();
+        let lag1 = means.windows(2).map(|w| (w[0] - m) * (w[1] - m)).sum::<Real>();
+        let rho = if var > 0.0 { lag1 / var } else { 0.0 };
+        if rho <= 2.0 / (k as Real).sqrt() || k <= 8 {
+            break;
+        }
+        k /= 2;
+        means = batch_means(k);
+    }
+    let m = means.iter().sum::<Real>() / k as Real;
+    let s2 = means.iter().map(|x| (x - m) * (x - m)).sum::<Real>() / (k - 1) as Real;
+    let half = student_t_975(k - 1) * (s2 / k as Real).sqrt();
+    Some([mean - half, mean + half])
+}
+
 /// Student t quantile t_{0.975, ν} (two-sided 95%) for ν degrees of freedom.
 pub fn student_t_975(dof: usize) -> Real {
     const TABLE: [Real; 30] = [
@@ -187,12 +314,67 @@ mod tests {
     fn sine_mean_std_and_frequency() {
         let t = uniform(10_000, 1000.0);
         let v: Vec<Real> = t.iter().map(|t| 2.0 + 3.0 * (2.0 * std::f64::consts::PI * 2.5 * t).sin()).collect();
-        let s = statistics(&t, &v, &PeakRule::default());
+        let s = statistics(&t, &v, &PeakRule::prominence());
         assert!((s.mean - 2.0).abs() < 1e-6);
         assert!((s.std - 3.0 / 2f64.sqrt()).abs() < 1e-3);
         assert!((s.dominant_frequency - 2.5).abs() < 0.01);
         assert_eq!(s.n_peaks, 25);
         assert!((s.mean_peak - 5.0).abs() < 1e-3);
+    }
+
+    /// A sawtooth whose cycles build up over 0.3–0.5 s and fail at a known peak, with noise.
+    fn sawtooth(rate: Real, seed: u64) -> (Vec<Real>, Vec<Real>, Vec<Real>) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let (mut t, mut v, mut peaks) = (Vec::new(), Vec::new(), Vec::new());
+        let mut time = 0.0;
+        for c in 0..20 {
+            let p = 8.0 + 4.0 * ((c * 7) % 5) as Real / 4.0;
+            let rise = 0.3 + 0.2 * ((c * 3) % 4) as Real / 3.0;
+            peaks.push(p);
+            let n = (rise * rate).round() as usize;
+            for k in 0..n {
+                t.push(time);
+                v.push(p * k as Real / (n - 1) as Real + rng.gen_range(-0.2..0.2));
+                time += 1.0 / rate;
+            }
+        }
+        t.push(time);
+        v.push(0.0);
+        (t, v, peaks)
+    }
+
+    #[test]
+    fn failure_events_are_the_known_peaks_at_any_sample_rate() {
+        for rate in [100.0, 1000.0, 10_000.0] {
+            let (t, v, peaks) = sawtooth(rate, 3);
+            let s = statistics(&t, &v, &PeakRule::default());
+            assert_eq!(s.n_peaks, 20, "{rate} Hz");
+            let expect = peaks.iter().sum::<Real>() / 20.0;
+            assert!((s.mean_peak - expect).abs() < 0.2, "{rate} Hz: mean peak {} vs {expect}", s.mean_peak);
+            let [lo, hi] = s.mean_peak_ci95.unwrap();
+            assert!(lo < expect && expect < hi);
+            let period = s.mean_failure_period.unwrap();
+            assert!((period - t[t.len() - 1] / 20.0).abs() < 0.05, "period {period}");
+        }
+    }
+
+    #[test]
+    fn secondary_maxima_inside_a_loading_phase_are_not_failures() {
+        // Each phase rises to 6, dips by 40 %, rises on to 10 and then fails: one event each.
+        let rate = 1000.0;
+        let mut v = Vec::new();
+        for _ in 0..10 {
+            v.extend((0..200).map(|k| 6.0 * k as Real / 199.0));
+            v.extend((0..50).map(|k| 6.0 - 2.4 * k as Real / 49.0));
+            v.extend((0..250).map(|k| 3.6 + 6.4 * k as Real / 249.0));
+        }
+        v.push(0.0);
+        let t = uniform(v.len(), rate);
+        let s = statistics(&t, &v, &PeakRule::default());
+        assert_eq!(s.n_peaks, 10);
+        assert!((s.mean_peak - 10.0).abs() < 1e-9);
+        let old = statistics(&t, &v, &PeakRule::prominence());
+        assert!(old.n_peaks > 10, "the prominence rule counts the secondary maxima ({})", old.n_peaks);
     }
 
     #[test]
@@ -214,12 +396,52 @@ mod tests {
         // The last ramp ends in a drop too.
         t.push(10.0);
         v.push(0.0);
-        let s = statistics(&t, &v, &PeakRule::default());
+        let s = statistics(&t, &v, &PeakRule::prominence());
         assert_eq!(s.n_peaks, 20, "one peak per cycle");
         let expect = peaks.iter().sum::<Real>() / 20.0;
         assert!((s.mean_peak - expect).abs() < 0.25, "mean peak {} vs {}", s.mean_peak, expect);
         assert!((s.dominant_frequency - 2.0).abs() < 0.05);
         assert!((s.mean - expect / 2.0).abs() < 0.1);
+    }
+
+    /// AR(1) x_k = φ x_{k−1} + e_k with unit innovations: the variance of the mean of n
+    /// samples is (1+φ)/((1−φ)(1−φ²)) / n for n ≫ 1/(1−φ).
+    fn ar1(rng: &mut rand_chacha::ChaCha8Rng, n: usize, phi: Real) -> Vec<Real> {
+        let mut x = 0.0;
+        let gauss = |rng: &mut rand_chacha::ChaCha8Rng| {
+            let (u, v): (Real, Real) = (rng.r#gen::<Real>().max(1e-300), rng.r#gen());
+            (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+        };
+        for _ in 0..1000 {
+            x = phi * x + gauss(rng);
+        }
+        (0..n)
+            .map(|_| {
+                x = phi * x + gauss(rng);
+                x
+            })
+            .collect()
+    }
+
+    #[test]
+    fn mean_interval_covers_the_true_mean_of_correlated_and_white_series() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for phi in [0.0, 0.9, 0.98] {
+            let n = 20_000;
+            let (trials, mut covered, mut width) = (300, 0, 0.0);
+            for _ in 0..trials {
+                let x = ar1(&mut rng, n, phi);
+                let [lo, hi] = mean_ci95(&x).unwrap();
+                covered += usize::from(lo <= 0.0 && 0.0 <= hi);
+                width += 0.5 * (hi - lo) / trials as Real;
+            }
+            let sd_mean = ((1.0 + phi) / ((1.0 - phi) * (1.0 - phi * phi)) / n as Real).sqrt();
+            let coverage = covered as Real / trials as Real;
+            assert!((0.90..=0.99).contains(&coverage), "φ = {phi}: coverage {coverage}");
+            let ratio = width / (1.96 * sd_mean);
+            assert!((0.85..1.25).contains(&ratio), "φ = {phi}: half-width {width} vs {}", 1.96 * sd_mean);
+        }
+        assert!(mean_ci95(&[1.0; 10]).is_none(), "too short");
     }
 
     #[test]

@@ -108,6 +108,11 @@ pub struct BondUpdate {
     /// Some when the bond failed this step, with σ_max and τ_max.
     pub failure: Option<(BreakMode, Real, Real)>,
     pub centre: Vec3,
+    /// Energy the bond's dashpots took out over this step, J.
+    pub damped: Real,
+    /// At failure: the elastic energy the bond held less what the contact that replaces it
+    /// holds at once (½ k_n δ² when the pair is pressed together), J. The energy of fracture.
+    pub released: Real,
 }
 
 /// Updates one intact bond (SPEC §2.4): total normal force, incremental shear, twist and
@@ -149,12 +154,26 @@ pub fn update_bond(p: &BondParameters, s: BondState, b: BondInput) -> BondUpdate
         } else {
             BreakMode::Shear
         };
-        return BondUpdate { state: s, output: BondOutput::default(), failure: Some((mode, sigma, tau)), centre };
+        let held = 0.5 * normal_force * normal_force / (kn * area)
+            + 0.5 * shear_force.length_squared() / (ks * area)
+            + 0.5 * twist_moment * twist_moment / (ks * polar)
+            + 0.5 * bend_moment.length_squared() / (kn * inertia);
+        let pressed = (b.ra + b.rb - dist).max(0.0);
+        let contact = 0.5 * crate::contact::sphere_sphere_stiffness(p.modulus, b.ra, b.rb) * pressed * pressed;
+        return BondUpdate {
+            state: s,
+            output: BondOutput::default(),
+            failure: Some((mode, sigma, tau)),
+            centre,
+            damped: 0.0,
+            released: held - contact,
+        };
     }
 
     // Dashpots c = 2ζ√(m k) for each spring; k_s/k_n = 1/(2(1+ν)) and k_s J/(k_n I) = 1/(1+ν)
     // share one square root per kind.
     let (mut damp_n, mut damp_s, mut damp_t, mut damp_b) = (0.0, Vec3::ZERO, 0.0, Vec3::ZERO);
+    let mut damped = 0.0;
     if p.damping_ratio > 0.0 {
         let z2 = 2.0 * p.damping_ratio;
         let cn = z2 * (b.mass * kn * area).sqrt();
@@ -165,6 +184,8 @@ pub fn update_bond(p: &BondParameters, s: BondState, b: BondInput) -> BondUpdate
         damp_s = vs * (cn * shear_ratio);
         damp_t = cb * twist_ratio * wt;
         damp_b = wbend * cb;
+        // Each dashpot resists its own relative rate: c v² ≥ 0.
+        damped = (damp_n * vn + damp_s.dot(vs) + damp_t * wt + damp_b.dot(wbend)) * b.dt;
     }
 
     let shear_total = shear_force + damp_s;
@@ -175,6 +196,8 @@ pub fn update_bond(p: &BondParameters, s: BondState, b: BondInput) -> BondUpdate
         output: BondOutput { force_on_a, torque_on_a },
         failure: None,
         centre,
+        damped,
+        released: 0.0,
     }
 }
 

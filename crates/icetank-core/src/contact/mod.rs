@@ -43,6 +43,11 @@ pub struct ContactOutput {
     pub normal_force: Real,
     /// Tangential spring to store for the next step, N.
     pub spring: Vec3,
+    /// Energy the normal dashpot took out over this step, J: (F_n − k_n δ)·δ̇·Δt ≥ 0 (it is
+    /// the whole spring energy rate when the force is clamped at zero).
+    pub damped: Real,
+    /// Energy lost to Coulomb sliding over this step, J (0 while the contact sticks).
+    pub slid: Real,
 }
 
 impl ContactLaw {
@@ -53,15 +58,40 @@ impl ContactLaw {
         let vn = c.relative_velocity.dot(c.normal);
         let overlap_rate = -vn;
         let damping = 2.0 * self.damping_ratio * (c.effective_mass * self.normal_stiffness).sqrt();
-        let normal_force = (self.normal_stiffness * c.overlap + damping * overlap_rate).max(0.0);
+        let elastic = self.normal_stiffness * c.overlap;
+        let normal_force = (elastic + damping * overlap_rate).max(0.0);
         let vt = c.relative_velocity - c.normal * vn;
-        let mut spring = project_keep_length(c.spring, c.normal) - vt * (self.tangential_stiffness * c.dt);
+        let before = project_keep_length(c.spring, c.normal);
+        let trial = before - vt * (self.tangential_stiffness * c.dt);
+        let mut spring = trial;
         let cap = self.friction * normal_force;
         let len2 = spring.length_squared();
+        let mut slid = 0.0;
         if len2 > cap * cap {
             spring = if len2 > 0.0 { spring * (cap / len2.sqrt()) } else { spring };
+            if self.tangential_stiffness > 0.0 {
+                // The work the relative slip Δx = (F_before − F_trial)/k_s did against the
+                // mean of the forces before and after (the trapezoid of the time step), less
+                // the spring energy gained: C·|slip| in steady sliding, 0 while it sticks.
+                let work = -(before + spring).dot(before - trial);
+                let gained = spring.length_squared() - before.length_squared();
+                slid = (work - gained) / (2.0 * self.tangential_stiffness);
+            }
         }
-        ContactOutput { force: c.normal * normal_force + spring, normal_force, spring }
+        let damped = (normal_force - elastic) * overlap_rate * c.dt;
+        ContactOutput { force: c.normal * normal_force + spring, normal_force, spring, damped, slid }
+    }
+
+    /// Elastic energy held by a contact of overlap δ and tangential spring F_s, J:
+    /// ½ k_n δ² + |F_s|² / 2k_s.
+    #[inline]
+    pub fn stored_energy(&self, overlap: Real, spring: Vec3) -> Real {
+        let tangential = if self.tangential_stiffness > 0.0 {
+            0.5 * spring.length_squared() / self.tangential_stiffness
+        } else {
+            0.0
+        };
+        0.5 * self.normal_stiffness * overlap * overlap + tangential
     }
 }
 
@@ -157,5 +187,26 @@ mod tests {
         });
         assert!((out.spring.length() - 0.2 * 10.0).abs() < 1e-12);
         assert!(out.spring.x < 0.0, "friction opposes sliding");
+    }
+
+    #[test]
+    fn sliding_loses_the_friction_work_and_sticking_loses_nothing() {
+        let law = ContactLaw { normal_stiffness: 1e5, tangential_stiffness: 4e4, damping_ratio: 0.0, friction: 0.2 };
+        let (overlap, dt, v) = (1e-4, 1e-5, 0.5);
+        let cap = 0.2 * 1e5 * overlap;
+        let input = |spring: Vec3, speed: Real| ContactInput {
+            overlap,
+            normal: Vec3::Z,
+            relative_velocity: Vec3::new(speed, 0.0, 0.0),
+            spring,
+            effective_mass: 1.0,
+            dt,
+        };
+        // Steady sliding at the cap: F·v·Δt.
+        let out = law.force(input(Vec3::new(-cap, 0.0, 0.0), v));
+        assert!((out.slid - cap * v * dt).abs() < 1e-9 * cap * v * dt, "{} vs {}", out.slid, cap * v * dt);
+        // Below the cap the spring stores what the slip does: nothing is lost.
+        let out = law.force(input(Vec3::new(-0.1 * cap, 0.0, 0.0), v));
+        assert_eq!(out.slid, 0.0);
     }
 }

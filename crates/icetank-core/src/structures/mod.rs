@@ -98,6 +98,11 @@ pub struct MeshForce {
     /// Panel (triangle) the contact is booked to and the normal force on it, N.
     pub panel: u32,
     pub normal_force: Real,
+    /// Elastic energy held by the contact, J.
+    pub stored: Real,
+    /// Energy taken out by its dashpot and by sliding over this step, J.
+    pub damped: Real,
+    pub slid: Real,
 }
 
 /// A rigid structure.
@@ -418,6 +423,9 @@ pub fn mesh_force(
         in_contact: true,
         panel: c.triangle,
         normal_force: out.normal_force,
+        stored: law.stored_energy(c.overlap, out.spring),
+        damped: out.damped,
+        slid: out.slid,
     };
     (record, out.spring)
 }

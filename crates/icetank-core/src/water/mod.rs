@@ -79,9 +79,54 @@ pub fn water_load(w: &Water, position: Vec3, velocity: Vec3, spin: Vec3, radius:
     (force, torque)
 }
 
+/// Rate at which the water's drag takes energy from one element, W: −(F_drag·v + M·ω), ≥ 0 in
+/// still water. Buoyancy is conservative and lives in [`buoyancy_potential`].
+#[inline]
+pub fn drag_power(
+    w: &Water,
+    position: Vec3,
+    radius: Real,
+    volume: Real,
+    load: (Vec3, Vec3),
+    motion: (Vec3, Vec3),
+) -> Real {
+    let ((force, torque), (velocity, spin)) = (load, motion);
+    let s = submersion(position.z - w.level, radius);
+    let buoyancy = w.density * GRAVITY * volume * submerged_fraction(s, radius);
+    -((force - Vec3::Z * buoyancy).dot(velocity) + torque.dot(spin))
+}
+
+/// Potential energy of the buoyancy of an element whose centre is at height z above the
+/// level, J, zero when it is clear of the water: U = ρ_w g V_c ∫₀^s f(s′) ds′ with
+/// ∫₀^s f = (R s³ − s⁴/4) / (4R³), and ρ_w g V_c per metre below full submersion.
+#[inline]
+pub fn buoyancy_potential(w: &Water, z: Real, radius: Real, volume: Real) -> Real {
+    let depth = radius - (z - w.level);
+    if depth <= 0.0 {
+        return 0.0;
+    }
+    let s = depth.min(2.0 * radius);
+    let r3 = radius * radius * radius;
+    let integral = (radius * s * s * s - 0.25 * s * s * s * s) / (4.0 * r3) + (depth - s);
+    w.density * GRAVITY * volume * integral
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn buoyancy_potential_is_the_integral_of_buoyancy() {
+        let w = Water::default();
+        let (r, v) = (0.01, 5e-6);
+        for z in [0.02, 0.009, 0.0, -0.004, -0.01, -0.03] {
+            let h = 1e-7;
+            let force = -(buoyancy_potential(&w, z + h, r, v) - buoyancy_potential(&w, z - h, r, v)) / (2.0 * h);
+            let s = submersion(z, r);
+            let expect = w.density * GRAVITY * v * submerged_fraction(s, r);
+            assert!((force - expect).abs() <= 1e-6 * (expect + 1e-9), "z={z}: {force} vs {expect}");
+        }
+    }
 
     #[test]
     fn cap_fraction_limits() {
