@@ -108,6 +108,9 @@ struct StatsArgs {
     /// 0.1 s; the default) or prominence (the former rule).
     #[arg(long)]
     peaks: Option<String>,
+    /// Also draw the load history with the window, the mean and the peaks found into this PNG.
+    #[arg(long)]
+    plot: Option<PathBuf>,
     #[arg(long)]
     json: bool,
 }
@@ -466,6 +469,18 @@ fn cmd_stats(a: StatsArgs) -> CliResult<()> {
         None => summary.as_ref().and_then(|v| serde_json::from_value(v["peak_rule"].clone()).ok()).unwrap_or_default(),
     };
     let r = icetank_io::report::stats_report(&h, window, &rule).map_err(|e| Failure::Input(e.to_string()))?;
+    if let Some(png) = &a.plot {
+        let name = summary
+            .as_ref()
+            .and_then(|v| Some(format!("{} ({})", v["case"].as_str()?, v["preset"].as_str().unwrap_or("as written"))));
+        let title = format!(
+            "{}: ice load, peaks by the {} rule",
+            name.unwrap_or_else(|| a.dir.display().to_string()),
+            rule.name()
+        );
+        icetank_io::plots::plot_loads_with_peaks(png, &h, window, &rule, &title)
+            .map_err(|e| Failure::Run(e.to_string()))?;
+    }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r).map_err(|e| Failure::Run(e.to_string()))?);
         return Ok(());

@@ -60,11 +60,29 @@ fn draw_legend<'a, 'b: 'a>(
 
 /// loads.png: F_x, F_y, F_z against tow time, the statistics window shaded and the mean ice
 /// load of the window marked.
+/// loads.png with the mean of the ice load and its peaks in the window marked.
+pub fn plot_loads_with_peaks(
+    path: &Path,
+    h: &LoadHistory,
+    window: [f64; 2],
+    rule: &icetank_core::analysis::stats::PeakRule,
+    title: &str,
+) -> Result<(), IoError> {
+    let span = icetank_core::analysis::stats::window(&h.times, window[0], window[1]);
+    let t = &h.times[span.clone()];
+    let resistance: Vec<f64> = h.components[0][span].iter().map(|f| -f).collect();
+    let peaks: Vec<(f64, f64)> =
+        icetank_core::analysis::stats::peaks(t, &resistance, rule).into_iter().map(|k| (t[k], resistance[k])).collect();
+    let mean = (!resistance.is_empty()).then(|| resistance.iter().sum::<f64>() / resistance.len() as f64);
+    plot_loads(path, h, window, mean, &peaks, title)
+}
+
 pub fn plot_loads(
     path: &Path,
     h: &LoadHistory,
     window: [f64; 2],
     mean_fx: Option<f64>,
+    peaks: &[(f64, f64)],
     title: &str,
 ) -> Result<(), IoError> {
     fonts();
@@ -106,6 +124,13 @@ pub fn plot_loads(
             .map_err(&e)?
             .label(format!("{name} (N)"))
             .legend(legend_line(c));
+    }
+    if !peaks.is_empty() {
+        chart
+            .draw_series(peaks.iter().map(|&(t, f)| Circle::new((t, -f), 5, BLACK.stroke_width(2))))
+            .map_err(&e)?
+            .label(format!("{} peaks of the ice load (failure events)", peaks.len()))
+            .legend(|(x, y)| Circle::new((x + 10, y), 5, BLACK.stroke_width(2)));
     }
     if let Some(m) = mean_fx {
         chart

@@ -501,11 +501,11 @@ fn summarise(
     let choice = crate::report::choose_window(&h, plan.engage, plan.window_given.then_some(plan.window));
     let rule = peak_rule(&lc.case);
     let report = stats_report(&h, choice.window_s, &rule)?;
-    crate::plots::plot_loads(
+    crate::plots::plot_loads_with_peaks(
         &dir.join("loads.png"),
         &h,
         choice.window_s,
-        Some(report.ice_load_n.mean),
+        &rule,
         &format!("{} ({}): ice load on the structure", lc.case.name, lc.preset.as_deref().unwrap_or("as written")),
     )?;
     crate::plots::plot_energy(

@@ -96,12 +96,7 @@ pub fn statistics(times: &[Real], values: &[Real], rule: &PeakRule) -> Statistic
     let std = var.sqrt();
     let max = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let min = values.iter().cloned().fold(f64::INFINITY, f64::min);
-    let peaks = match *rule {
-        PeakRule::Drop { fraction, within } => failure_peaks(times, values, fraction, within, mean),
-        PeakRule::Prominence { min_separation, min_prominence_std } => {
-            find_peaks(times, values, min_separation, min_prominence_std * std)
-        }
-    };
+    let peaks = peaks(times, values, rule);
     let heights: Vec<Real> = peaks.iter().map(|&i| values[i]).collect();
     let mean_peak = if peaks.is_empty() { max } else { heights.iter().sum::<Real>() / peaks.len() as Real };
     let (mean_peak_ci95, mean_failure_period) = if peaks.len() >= 2 {
@@ -128,29 +123,50 @@ pub fn statistics(times: &[Real], values: &[Real], rule: &PeakRule) -> Statistic
     }
 }
 
+/// Indices of the peaks of `values` under `rule` (the mean and standard deviation are those
+/// of `values`).
+pub fn peaks(times: &[Real], values: &[Real], rule: &PeakRule) -> Vec<usize> {
+    let n = values.len().max(1) as Real;
+    let mean = values.iter().sum::<Real>() / n;
+    match *rule {
+        PeakRule::Drop { fraction, within } => failure_peaks(times, values, fraction, within, mean),
+        PeakRule::Prominence { min_separation, min_prominence_std } => {
+            let std = (values.iter().map(|v| (v - mean) * (v - mean)).sum::<Real>() / n).sqrt();
+            find_peaks(times, values, min_separation, min_prominence_std * std)
+        }
+    }
+}
+
 /// Failure events: a peak is the largest load of the last `within` seconds of a loading phase
-/// at the moment the load has fallen to (1 − `fraction`) of it; the phase then ends, and the
-/// next begins at that sample. Peaks not above `floor` are not events. A sliding maximum over
-/// the trailing `within` seconds keeps it linear in the samples and independent of the rate.
+/// at the moment the load has fallen to (1 − `fraction`) of it, provided the phase built it
+/// up by that fraction too (from the lowest load since the previous event): a second dip on
+/// the flank of one drop is not a new event. The phase then ends, and the next begins at that
+/// sample. Peaks not above `floor` are not events. A sliding maximum over the trailing
+/// `within` seconds keeps it linear in the samples and independent of the rate.
 pub fn failure_peaks(times: &[Real], values: &[Real], fraction: Real, within: Real, floor: Real) -> Vec<usize> {
     let mut events = Vec::new();
-    // Indices of the phase's samples in the trailing window with decreasing values.
-    let mut window: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
+    // The phase's samples in the trailing window with decreasing values, each with the lowest
+    // load of the phase before it.
+    let mut window: std::collections::VecDeque<(usize, Real)> = std::collections::VecDeque::new();
+    let mut trough = Real::INFINITY;
     for i in 0..values.len() {
-        while window.front().is_some_and(|&k| times[i] - times[k] > within) {
+        while window.front().is_some_and(|&(k, _)| times[i] - times[k] > within) {
             window.pop_front();
         }
-        if let Some(&top) = window.front() {
+        if let Some(&(top, low)) = window.front() {
             let peak = values[top];
-            if peak > floor && peak > 0.0 && values[i] <= (1.0 - fraction) * peak {
+            let built_up = peak - low >= fraction * peak;
+            if peak > floor && peak > 0.0 && built_up && values[i] <= (1.0 - fraction) * peak {
                 events.push(top);
                 window.clear();
+                trough = Real::INFINITY;
             }
         }
-        while window.back().is_some_and(|&k| values[k] <= values[i]) {
+        trough = trough.min(values[i]);
+        while window.back().is_some_and(|&(k, _)| values[k] <= values[i]) {
             window.pop_back();
         }
-        window.push_back(i);
+        window.push_back((i, trough));
     }
     events
 }
@@ -375,6 +391,26 @@ mod tests {
         assert!((s.mean_peak - 10.0).abs() < 1e-9);
         let old = statistics(&t, &v, &PeakRule::prominence());
         assert!(old.n_peaks > 10, "the prominence rule counts the secondary maxima ({})", old.n_peaks);
+    }
+
+    #[test]
+    fn a_bump_on_the_flank_of_a_drop_is_not_a_second_event() {
+        // Rise to 10, fall to 4.5 (the event), bump to 6 (above the mean), fall to 0.5: one
+        // event per cycle.
+        let rate = 1000.0;
+        let mut v = Vec::new();
+        for _ in 0..5 {
+            v.extend((0..300).map(|k| 10.0 * k as Real / 299.0));
+            v.extend((0..10).map(|k| 10.0 - 5.5 * k as Real / 9.0));
+            v.extend((0..10).map(|k| 4.5 + 1.5 * k as Real / 9.0));
+            v.extend((0..10).map(|k| 6.0 - 5.5 * k as Real / 9.0));
+        }
+        let t = uniform(v.len(), rate);
+        let mean = v.iter().sum::<Real>() / v.len() as Real;
+        assert!(mean < 6.0, "the bump is above the mean ({mean})");
+        let s = statistics(&t, &v, &PeakRule::default());
+        assert_eq!(s.n_peaks, 5);
+        assert!((s.mean_peak - 10.0).abs() < 1e-9);
     }
 
     #[test]
