@@ -334,3 +334,47 @@ pub fn full_scale_inputs(c: &crate::case::Case) -> Option<Vec<ScaledInput>> {
     push("tow duration", c.run.duration, Quantity::Time, "s");
     Some(rows)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A history that is flat zero until contact at 1.05 s, then loaded.
+    fn flat_then_loaded(with_contacts: bool) -> LoadHistory {
+        let mut h = LoadHistory::default();
+        for k in 0..4000 {
+            let t = (k + 1) as f64 * 1e-3;
+            let loaded = t >= 1.05;
+            h.times.push(t);
+            let f = if loaded { -(50.0 + 30.0 * (20.0 * t).sin()) } else { 0.0 };
+            for (c, column) in h.components.iter_mut().enumerate() {
+                column.push(if c == 0 { f } else { 0.0 });
+            }
+            h.contacts.push(if with_contacts && loaded { 3.0 } else { 0.0 });
+            h.broken.push(0.0);
+        }
+        h
+    }
+
+    #[test]
+    fn a_flat_zero_start_puts_the_window_at_the_first_contact() {
+        for with_contacts in [true, false] {
+            let h = flat_then_loaded(with_contacts);
+            let c = choose_window(&h, 0.0, None);
+            assert!((c.first_contact_s.unwrap() - 1.05).abs() < 1e-9, "{:?}", c.first_contact_s);
+            assert!((c.window_s[0] - 1.05).abs() < 1e-9 && c.window_s[1] == 4.0, "{:?}", c.window_s);
+            // With the time to engage the structure's widest section.
+            let c = choose_window(&h, 0.6, None);
+            assert!((c.window_s[0] - 1.65).abs() < 1e-9);
+            let r = stats_report(&h, c.window_s, &PeakRule::default()).unwrap();
+            assert!(r.ice_load_n.mean > 40.0, "no zero load in the window: {}", r.ice_load_n.mean);
+        }
+        // A given window wins; a history without contact falls back to its second half.
+        let h = flat_then_loaded(true);
+        assert_eq!(choose_window(&h, 0.6, Some([0.2, 3.0])).window_s, [0.2, 3.0]);
+        let mut idle = h.clone();
+        idle.contacts.iter_mut().for_each(|c| *c = 0.0);
+        idle.components[0].iter_mut().for_each(|f| *f = 0.0);
+        assert_eq!(choose_window(&idle, 0.6, None).window_s, [2.0, 4.0]);
+    }
+}
