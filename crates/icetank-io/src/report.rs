@@ -180,10 +180,17 @@ pub fn choose_window(h: &LoadHistory, engage: f64, given: Option<[f64; 2]>) -> W
     if let Some(w) = given {
         return WindowChoice { window_s: w, rule: "given (run.window or --window)".into(), first_contact_s };
     }
+    // A window needs a few samples: a contact in the last ones leaves none.
+    let samples = |t0: f64| window(&h.times, t0, end).len();
     match first_contact_s {
         None => WindowChoice {
             window_s: [0.5 * end, end],
             rule: "no contact in the history: the second half of it".into(),
+            first_contact_s,
+        },
+        Some(t) if samples(t) < 16 => WindowChoice {
+            window_s: [0.5 * end, end],
+            rule: format!("the first contact at {t:.3} s leaves too few samples: the second half of the history"),
             first_contact_s,
         },
         Some(t) if t + engage < end => WindowChoice {
@@ -369,8 +376,13 @@ mod tests {
             let r = stats_report(&h, c.window_s, &PeakRule::default()).unwrap();
             assert!(r.ice_load_n.mean > 40.0, "no zero load in the window: {}", r.ice_load_n.mean);
         }
-        // A given window wins; a history without contact falls back to its second half.
+        // A given window wins; a history without contact, or with a contact only in its last
+        // samples, falls back to its second half.
         let h = flat_then_loaded(true);
+        let mut late = h.clone();
+        late.contacts.iter_mut().enumerate().for_each(|(k, c)| *c = if k >= 3995 { 1.0 } else { 0.0 });
+        let c = choose_window(&late, 0.0, None);
+        assert_eq!(c.window_s, [2.0, 4.0], "{}", c.rule);
         assert_eq!(choose_window(&h, 0.6, Some([0.2, 3.0])).window_s, [0.2, 3.0]);
         let mut idle = h.clone();
         idle.contacts.iter_mut().for_each(|c| *c = 0.0);
