@@ -20,12 +20,21 @@ use std::sync::atomic::{AtomicBool, Ordering};
 #[command(
     name = "icetank",
     version,
+    long_version = LONG_VERSION,
     about = "A numerical ice tank: bonded-sphere DEM of model ice against towed structures"
 )]
 struct Cli {
     #[command(subcommand)]
     command: Command,
 }
+
+/// `icetank --version`: the version, the commit, the backends compiled in and the CPU kernel.
+const LONG_VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    "\ncommit: ",
+    env!("ICETANK_GIT_COMMIT"),
+    "\nbackends: cpu\nCPU kernel: scalar f64 (rayon threads)"
+);
 
 #[derive(Subcommand)]
 enum Command {

@@ -150,6 +150,7 @@ fn a_run_writes_a_directory_a_user_can_open() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
     for key in [
+        "format_version",
         "case",
         "preset",
         "seed",
@@ -598,5 +599,50 @@ fn the_first_contact_from_the_geometry_matches_the_run() {
             assert!(s["window_s"][0].as_f64().unwrap() >= seen, "the window never starts before the first contact");
         }
         let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn files_of_another_format_are_refused_with_who_wrote_them() {
+    // A checkpoint of the first format (no header) and one of a future format.
+    let d = tmp("old-checkpoint");
+    let first = run_tiny(&d, &["--stop-after-steps", "2000"]);
+    assert_eq!(first.status.code(), Some(1));
+    let current = std::fs::read(d.join("checkpoint.bin")).unwrap();
+    assert!(current.starts_with(b"ICETANKC"), "checkpoints carry their format");
+    let _ = std::fs::remove_file(d.join("checkpoint.prev.bin"));
+    let header = 14 + u16::from_le_bytes([current[12], current[13]]) as usize;
+    std::fs::write(d.join("checkpoint.bin"), &current[header..]).unwrap();
+    let out = icetank(&["run", "--resume", d.to_str().unwrap(), "--quiet"]);
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stderr);
+    assert!(text.contains("older than 0.2.0") && text.contains("checkpoint format 2"), "{text}");
+    let mut future = current.clone();
+    future[8..12].copy_from_slice(&9u32.to_le_bytes());
+    std::fs::write(d.join("checkpoint.bin"), &future).unwrap();
+    let out = icetank(&["run", "--resume", d.to_str().unwrap(), "--quiet"]);
+    assert_eq!(out.status.code(), Some(2));
+    let text = String::from_utf8_lossy(&out.stderr);
+    assert!(text.contains("checkpoint format 9") && text.contains(env!("CARGO_PKG_VERSION")), "{text}");
+    let _ = std::fs::remove_dir_all(&d);
+    // A case file of a future version.
+    let case = tmp("future-case").join("future.toml");
+    let text = std::fs::read_to_string(root().join("cases/cssrc/202.toml")).unwrap();
+    let base = root().join("cases/cssrc/base-cylinder.toml");
+    let text = text.replace(
+        "extends = \"base-cylinder.toml\"",
+        &format!("extends = {:?}\nversion = 2", base.display().to_string()),
+    );
+    std::fs::write(&case, text).unwrap();
+    expect_input_error(&["check", case.to_str().unwrap()], &["version", "newer icetank", "reads case-file version 1"]);
+}
+
+#[test]
+fn the_version_names_the_commit_the_backends_and_the_kernel() {
+    let out = icetank(&["--version"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    for want in [env!("CARGO_PKG_VERSION"), "commit: ", "backends: cpu", "CPU kernel: scalar"] {
+        assert!(text.contains(want), "{text}");
     }
 }

@@ -592,9 +592,18 @@ fn positive(key: &str, value: f64, what: &str) -> Result<(), (String, String)> {
 /// Range checks of every value; returns the key path and what would be valid.
 pub fn validate(c: &Case) -> Result<(), (String, String)> {
     if c.version != CASE_VERSION {
+        let why = if c.version > CASE_VERSION {
+            "it was written for a newer icetank"
+        } else {
+            "no icetank reads it (version 1 is the first)"
+        };
         return Err((
             "version".into(),
-            format!("{} is not supported: this build reads version {CASE_VERSION}", c.version),
+            format!(
+                "{} is not supported: {why}; icetank {} reads case-file version {CASE_VERSION}",
+                c.version,
+                env!("CARGO_PKG_VERSION")
+            ),
         ));
     }
     if c.name.trim().is_empty() || c.name.contains(['/', '\\']) {

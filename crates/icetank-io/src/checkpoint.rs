@@ -83,6 +83,50 @@ pub struct Checkpoint {
     pub recorders: RecorderState,
 }
 
+/// The checkpoint format this build writes and reads. A checkpoint starts with [`MAGIC`], the
+/// format as a little-endian u32 and the version of icetank that wrote it (u16 length, UTF-8),
+/// then the bincode of [`Checkpoint`]. Raise it whenever the world or the recorders change
+/// shape.
+pub const CHECKPOINT_FORMAT: u32 = 2;
+/// The first bytes of every checkpoint since format 2 (format 1 had no header).
+pub const MAGIC: &[u8; 8] = b"ICETANKC";
+
+fn header() -> Vec<u8> {
+    let writer = env!("CARGO_PKG_VERSION").as_bytes();
+    let mut h = MAGIC.to_vec();
+    h.extend_from_slice(&CHECKPOINT_FORMAT.to_le_bytes());
+    h.extend_from_slice(&(writer.len() as u16).to_le_bytes());
+    h.extend_from_slice(writer);
+    h
+}
+
+/// Splits a checkpoint file into its payload, or says which icetank wrote it and why this one
+/// cannot read it.
+fn payload<'a>(path: &Path, bytes: &'a [u8]) -> Result<&'a [u8], IoError> {
+    let this = env!("CARGO_PKG_VERSION");
+    let refuse = |written: String| {
+        IoError::Case(crate::error::CaseError::new(
+            path,
+            "-",
+            format!(
+                "this checkpoint was written by {written}; icetank {this} reads checkpoint format \
+                 {CHECKPOINT_FORMAT} only. Resume it with the icetank that wrote it, or run the case again \
+                 (its case.toml is in the run directory)"
+            ),
+        ))
+    };
+    if bytes.len() < 14 || &bytes[..8] != MAGIC {
+        return Err(refuse("an icetank older than 0.2.0 (checkpoint format 1, no version header)".into()));
+    }
+    let format = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+    let len = u16::from_le_bytes(bytes[12..14].try_into().expect("2 bytes")) as usize;
+    let writer = bytes.get(14..14 + len).map(|w| String::from_utf8_lossy(w).to_string()).unwrap_or_default();
+    if format != CHECKPOINT_FORMAT {
+        return Err(refuse(format!("icetank {writer} (checkpoint format {format})")));
+    }
+    Ok(&bytes[14 + len..])
+}
+
 pub fn checkpoint_paths(dir: &Path) -> [PathBuf; 2] {
     [dir.join("checkpoint.bin"), dir.join("checkpoint.prev.bin")]
 }
@@ -91,7 +135,9 @@ pub fn checkpoint_paths(dir: &Path) -> [PathBuf; 2] {
 pub fn write_checkpoint(dir: &Path, cp: &Checkpoint) -> Result<(), IoError> {
     let [latest, previous] = checkpoint_paths(dir);
     let tmp = dir.join("checkpoint.tmp");
-    let bytes = bincode::serialize(cp).map_err(|e| IoError::Other(format!("cannot encode the checkpoint: {e}")))?;
+    let mut bytes = header();
+    bincode::serialize_into(&mut bytes, cp)
+        .map_err(|e| IoError::Other(format!("cannot encode the checkpoint: {e}")))?;
     let written = std::fs::File::create(&tmp).and_then(|mut f| {
         f.write_all(&bytes)?;
         f.sync_all()
@@ -116,7 +162,7 @@ pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint, IoError> {
     let mut last_err = None;
     for p in checkpoint_paths(dir) {
         match std::fs::read(&p) {
-            Ok(bytes) => match bincode::deserialize::<Checkpoint>(&bytes) {
+            Ok(bytes) => match bincode::deserialize::<Checkpoint>(payload(&p, &bytes)?) {
                 Ok(cp) => return Ok(cp),
                 Err(e) => last_err = Some(format!("{}: unreadable checkpoint ({e})", p.display())),
             },

@@ -54,6 +54,8 @@ pub enum RunError {
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Summary {
+    /// Format of the run directory ([`RUN_FORMAT`]).
+    pub format_version: u32,
     pub case: String,
     pub preset: Option<String>,
     pub seed: u64,
@@ -171,6 +173,10 @@ pub struct FullScale {
 
 const STATUS: &str = "status";
 
+/// Format of a run directory (summary.json and the files beside it). A directory of another
+/// format is never reused by `repeat` or `sweep`: it is run again.
+pub const RUN_FORMAT: u32 = 2;
+
 fn set_status(dir: &Path, s: &str) -> Result<(), IoError> {
     let p = dir.join(STATUS);
     std::fs::write(&p, format!("{s}\n")).map_err(|e| IoError::file(&p, e))
@@ -229,6 +235,7 @@ pub fn previous_run(dir: &Path, lc: &LoadedCase) -> Option<Previous> {
     if status.starts_with("finished")
         && let Ok(s) = std::fs::read_to_string(dir.join("summary.json"))
         && let Ok(summary) = serde_json::from_str::<Summary>(&s)
+        && summary.format_version == RUN_FORMAT
     {
         return Some(Previous::Finished(Box::new(summary)));
     }
@@ -538,6 +545,7 @@ fn summarise(
         _ => 0,
     };
     Ok(Summary {
+        format_version: RUN_FORMAT,
         case: c.name.clone(),
         preset: lc.preset.clone(),
         seed: c.seed,
