@@ -60,6 +60,33 @@ fn draw_legend<'a, 'b: 'a>(
 
 /// loads.png: F_x, F_y, F_z against tow time, the statistics window shaded and the mean ice
 /// load of the window marked.
+type TimeChart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// A chart over tow time with its caption, axes and mesh drawn.
+fn time_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    title: &str,
+    (t0, t1): (f64, f64),
+    (y0, y1): (f64, f64),
+    y_desc: &str,
+    path: &Path,
+) -> Result<TimeChart<'a, 'b>, IoError> {
+    let e = err(path);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(t0..t1, y0..y1)
+        .map_err(&e)?;
+    chart.configure_mesh().x_desc("tow time (s)").y_desc(y_desc).label_style(("sans-serif", 16)).draw().map_err(&e)?;
+    Ok(chart)
+}
+
 /// loads.png with the mean of the ice load and its peaks in the window marked.
 pub fn plot_loads_with_peaks(
     path: &Path,
@@ -89,22 +116,15 @@ pub fn plot_loads(
     let e = err(path);
     let root = BitMapBackend::new(path, (1200, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(&e)?;
-    let (t0, t1) = range(h.times.iter().copied());
     let (y0, y1) = range(h.components[..3].iter().flatten().copied().chain([0.0]));
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 24))
-        .margin(15)
-        .x_label_area_size(50)
-        .y_label_area_size(80)
-        .build_cartesian_2d(t0..t1, y0..y1)
-        .map_err(&e)?;
-    chart
-        .configure_mesh()
-        .x_desc("tow time (s)")
-        .y_desc("load of the ice on the structure (N)")
-        .label_style(("sans-serif", 16))
-        .draw()
-        .map_err(&e)?;
+    let mut chart = time_chart(
+        &root,
+        title,
+        range(h.times.iter().copied()),
+        (y0, y1),
+        "load of the ice on the structure (N)",
+        path,
+    )?;
     chart
         .draw_series(std::iter::once(Rectangle::new(
             [(window[0], y0), (window[1], y1)],
@@ -163,22 +183,8 @@ pub fn plot_energy(path: &Path, h: &crate::report::EnergyHistory, title: &str) -
     let Some(t) = h.column("time_s") else {
         return Err(IoError::Other(format!("{}: energy.csv has no time_s column", path.display())));
     };
-    let (t0, t1) = range(t.iter().copied());
-    let (y0, y1) = range(series.iter().filter_map(|(c, _, _)| h.column(c)).flatten().copied().chain([0.0]));
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 24))
-        .margin(15)
-        .x_label_area_size(50)
-        .y_label_area_size(80)
-        .build_cartesian_2d(t0..t1, y0..y1)
-        .map_err(&e)?;
-    chart
-        .configure_mesh()
-        .x_desc("tow time (s)")
-        .y_desc("energy since the tow started (J)")
-        .label_style(("sans-serif", 16))
-        .draw()
-        .map_err(&e)?;
+    let y = range(series.iter().filter_map(|(c, _, _)| h.column(c)).flatten().copied().chain([0.0]));
+    let mut chart = time_chart(&root, title, range(t.iter().copied()), y, "energy since the tow started (J)", path)?;
     for (column, label, c) in series {
         if let Some(v) = h.column(column) {
             chart
