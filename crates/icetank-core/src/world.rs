@@ -12,7 +12,7 @@ use crate::neighbour::{CellGrid, Neighbours, cell_order};
 use crate::parallel::REDUCE_CHUNK;
 use crate::particles::{ParticleKind, Particles};
 use crate::structures::{MeshForce, SphereState, Structure, StructureLoad, mesh_force};
-use crate::water::{Water, buoyancy_potential, drag_power, water_load};
+use crate::water::{Water, buoyancy_potential, water_load};
 use crate::{par_chunks_mut, par_iter, par_iter_mut};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
@@ -498,12 +498,7 @@ impl World {
             let vi = p.velocities[i] + p.angular_velocities[i].cross(xc - pi);
             let vj = p.velocities[j] + p.angular_velocities[j].cross(xc - pj);
             let kn = sphere_sphere_stiffness(m.modulus, ri, rj);
-            let law = ContactLaw {
-                normal_stiffness: kn,
-                tangential_stiffness: kn / (2.0 * (1.0 + m.poisson)),
-                damping_ratio: zeta,
-                friction: m.friction,
-            };
+            let law = ContactLaw::new(kn, m.poisson, zeta, m.friction);
             let res = law.force(ContactInput {
                 overlap,
                 normal: -n_ab,
@@ -677,12 +672,7 @@ impl World {
                     Some((overlap, dist)) => {
                         let arm = -pl.normal * dist;
                         let kn = sphere_wall_stiffness(m.modulus, r);
-                        let law = ContactLaw {
-                            normal_stiffness: kn,
-                            tangential_stiffness: kn / (2.0 * (1.0 + m.poisson)),
-                            damping_ratio: zeta,
-                            friction: pl.friction,
-                        };
+                        let law = ContactLaw::new(kn, m.poisson, zeta, pl.friction);
                         let res = law.force(ContactInput {
                             overlap,
                             normal: pl.normal,
@@ -752,11 +742,11 @@ impl World {
                 let mut drag = 0.0;
                 for (o, (f, t)) in fs.iter_mut().zip(ts.iter_mut()).enumerate() {
                     let i = ci * REDUCE_CHUNK + o;
-                    let (wf, wt) = water_load(&w, pos[i], vel[i], spin[i], radii[i], vol[i]);
+                    let (wf, wt, power) = water_load(&w, pos[i], vel[i], spin[i], radii[i], vol[i]);
                     *f += wf;
                     *t += wt;
-                    if kinds[i] == ParticleKind::Free && wf != Vec3::ZERO {
-                        drag += drag_power(&w, pos[i], radii[i], vol[i], (wf, wt), (vel[i], spin[i])) * dt;
+                    if kinds[i] == ParticleKind::Free {
+                        drag += power * dt;
                     }
                 }
                 drag
@@ -775,12 +765,7 @@ impl World {
             let friction = self.structures[si].friction;
             let law_for = |r: Real| {
                 let kn = sphere_wall_stiffness(modulus, r);
-                ContactLaw {
-                    normal_stiffness: kn,
-                    tangential_stiffness: kn / (2.0 * (1.0 + poisson)),
-                    damping_ratio: zeta,
-                    friction,
-                }
+                ContactLaw::new(kn, poisson, zeta, friction)
             };
             // The buffers live in the structure (sized when candidates are found): taken out for
             // the pass and put back, so the step allocates nothing here.
@@ -944,12 +929,7 @@ impl World {
         let (kinetic, potential) = (held.x, held.y);
         let bonds = self.bond_elastic_energy();
         let m = self.material;
-        let law = |kn: Real, friction: Real| ContactLaw {
-            normal_stiffness: kn,
-            tangential_stiffness: kn / (2.0 * (1.0 + m.poisson)),
-            damping_ratio: 0.0,
-            friction,
-        };
+        let law = |kn: Real, friction: Real| ContactLaw::new(kn, m.poisson, 0.0, friction);
         let c = &self.neighbours.contacts;
         let contacts = crate::parallel::sum_indexed(c.len(), 0.0, |k| {
             let (i, j) = (c.a[k] as usize, c.b[k] as usize);

@@ -51,6 +51,18 @@ pub struct ContactOutput {
 }
 
 impl ContactLaw {
+    /// The law of a contact of normal stiffness k_n between bodies of Poisson ratio ν:
+    /// k_s = k_n / (2(1+ν)) (SPEC §2.3).
+    #[inline]
+    pub fn new(normal_stiffness: Real, poisson: Real, damping_ratio: Real, friction: Real) -> Self {
+        ContactLaw {
+            normal_stiffness,
+            tangential_stiffness: normal_stiffness / (2.0 * (1.0 + poisson)),
+            damping_ratio,
+            friction,
+        }
+    }
+
     /// F_n = max(0, k_n δ + c_n δ̇); F_s += −k_s v_s Δt rotated into the tangent plane, capped
     /// at μ F_n (SPEC §2.3, paper eq. 9).
     #[inline]

@@ -60,12 +60,21 @@ pub fn submerged_areas(s: Real, r: Real) -> (Real, Real) {
     (from_below, side)
 }
 
-/// Force and moment of the water on one element.
+/// Force and moment of the water on one element, and the rate at which its drag takes
+/// energy from the element, W: −(F_drag·v + M·ω), ≥ 0 in still water (buoyancy is
+/// conservative and lives in [`buoyancy_potential`]).
 #[inline]
-pub fn water_load(w: &Water, position: Vec3, velocity: Vec3, spin: Vec3, radius: Real, volume: Real) -> (Vec3, Vec3) {
+pub fn water_load(
+    w: &Water,
+    position: Vec3,
+    velocity: Vec3,
+    spin: Vec3,
+    radius: Real,
+    volume: Real,
+) -> (Vec3, Vec3, Real) {
     let s = submersion(position.z - w.level, radius);
     if s <= 0.0 {
-        return (Vec3::ZERO, Vec3::ZERO);
+        return (Vec3::ZERO, Vec3::ZERO, 0.0);
     }
     let f = submerged_fraction(s, radius);
     let buoyancy = w.density * GRAVITY * volume * f;
@@ -74,26 +83,9 @@ pub fn water_load(w: &Water, position: Vec3, velocity: Vec3, spin: Vec3, radius:
     let uh = Vec3::new(u.x, u.y, 0.0);
     let drag_h = -0.5 * w.density * w.drag_horizontal * a_side * uh.length() * uh;
     let drag_v = -0.5 * w.density * w.drag_vertical * a_below * u.z.abs() * u.z;
-    let force = Vec3::new(drag_h.x, drag_h.y, buoyancy + drag_v);
+    let drag = Vec3::new(drag_h.x, drag_h.y, drag_v);
     let torque = -0.5 * w.drag_rotational * w.density * radius.powi(5) * spin.length() * f * spin;
-    (force, torque)
-}
-
-/// Rate at which the water's drag takes energy from one element, W: −(F_drag·v + M·ω), ≥ 0 in
-/// still water. Buoyancy is conservative and lives in [`buoyancy_potential`].
-#[inline]
-pub fn drag_power(
-    w: &Water,
-    position: Vec3,
-    radius: Real,
-    volume: Real,
-    load: (Vec3, Vec3),
-    motion: (Vec3, Vec3),
-) -> Real {
-    let ((force, torque), (velocity, spin)) = (load, motion);
-    let s = submersion(position.z - w.level, radius);
-    let buoyancy = w.density * GRAVITY * volume * submerged_fraction(s, radius);
-    -((force - Vec3::Z * buoyancy).dot(velocity) + torque.dot(spin))
+    (drag + Vec3::Z * buoyancy, torque, -(drag.dot(velocity) + torque.dot(spin)))
 }
 
 /// Potential energy of the buoyancy of an element whose centre is at height z above the
