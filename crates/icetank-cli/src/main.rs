@@ -416,6 +416,24 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
             }
         }
     }
+    let m = &lc.case.ice.material;
+    match lc.case.ice.crushing_strength() {
+        Some(s) => println!(
+            "  crushing      σ_cr = {s:.4e} Pa ({}): contacts carry at most σ_cr π R² = {:.3} N, elements \
+             crushed to R/2 leave the ice",
+            if m.crushing_strength.is_some() {
+                "ice.material.crushing_strength"
+            } else {
+                "ice.measured.compressive_strength"
+            },
+            s * std::f64::consts::PI * i.radius_m * i.radius_m
+        ),
+        None if !m.crushing => println!("  crushing      off (ice.material.crushing = false): elastic elements"),
+        None => println!(
+            "  crushing      none: no compressive strength given (ice.measured.compressive_strength or \
+             ice.material.crushing_strength), the elements are elastic"
+        ),
+    }
     println!("  memory        about {:.0} MB", i.memory_bytes as f64 / 1e6);
     println!("  run time      about {} on {} thread(s)", human_duration(estimate), rayon::current_num_threads());
     if let Some(rows) = icetank_io::report::full_scale_inputs(&lc.case) {

@@ -124,6 +124,8 @@ fn bad_input_gives_a_clear_error_and_exit_code_2() {
     expect_input_error(&["check", &unknown], &["unknown.toml", "ice", "thikness"]);
     let negative = write("negative.toml", "[ice]\nthickness = -0.03\n");
     expect_input_error(&["check", &negative], &["negative.toml", "ice.thickness", "-0.03", "[0.001, 5]"]);
+    let crush = write("crush.toml", "[ice.material]\ncrushing = false\ncrushing_strength = 5e4\n");
+    expect_input_error(&["check", &crush], &["crush.toml", "ice.material.crushing_strength", "crushing = false"]);
     let string = write("string.toml", "[structure]\nspeed = \"fast\"\n");
     expect_input_error(&["check", &string], &["string.toml", "structure.speed"]);
     let missing = write("missing.toml", "[structure]\nkind = \"mesh\"\n[structure.mesh]\nfile = \"nowhere.stl\"\n");
@@ -198,7 +200,7 @@ fn a_run_writes_a_directory_a_user_can_open() {
         + e["potential_j"].as_f64().unwrap();
     assert!((work - parts).abs() <= 0.02 * work, "work {work} J against {parts} J: {e}");
     assert!((e["residual_j"].as_f64().unwrap() - (work - parts)).abs() <= 1e-9 * work);
-    for k in ["bond_damping_j", "contact_damping_j", "friction_j", "drag_j", "fracture_j"] {
+    for k in ["bond_damping_j", "contact_damping_j", "friction_j", "drag_j", "fracture_j", "crushing_j"] {
         assert!(e[k].as_f64().unwrap() >= 0.0, "{k} is a loss");
     }
     let energy = std::fs::read_to_string(d.join("energy.csv")).unwrap();
@@ -206,6 +208,11 @@ fn a_run_writes_a_directory_a_user_can_open() {
     assert_eq!(energy.lines().count(), loads.lines().count(), "one budget row per load sample");
     let el = &summary["elements"];
     assert!(el["max_speed_m_s"].as_f64().unwrap() > 0.0 && el["max_height_m"].is_number());
+    // #202 crushes at its measured compressive strength: nothing is thrown out of the crushing
+    // zone (bond failure alone gives an element about σ_b/(ρ c) ≈ 0.8 m/s).
+    assert_eq!(el["crushing_strength_pa"].as_f64(), Some(55.3e3));
+    assert!(el["max_speed_m_s"].as_f64().unwrap() < 2.0, "{el}");
+    let crushed = el["crushed_away"].as_u64().unwrap() as usize;
     // loads.csv header and rows.
     assert!(loads.starts_with("time_s,fx_n,fy_n,fz_n,mx_nm,my_nm,mz_nm,"));
     assert!(loads.lines().count() > 300);
@@ -218,7 +225,8 @@ fn a_run_writes_a_directory_a_user_can_open() {
     match vtk.data {
         vtkio::model::DataSet::UnstructuredGrid { pieces, .. } => {
             let piece = pieces[0].load_piece_data(None).unwrap();
-            assert_eq!(piece.num_points(), n);
+            // Elements crushed away are not in the frames.
+            assert!(piece.num_points() <= n && piece.num_points() >= n - crushed, "{} of {n}", piece.num_points());
             let names: Vec<String> = piece
                 .data
                 .point
@@ -616,7 +624,8 @@ fn files_of_another_format_are_refused_with_who_wrote_them() {
     let out = icetank(&["run", "--resume", d.to_str().unwrap(), "--quiet"]);
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8_lossy(&out.stderr);
-    assert!(text.contains("older than 0.2.0") && text.contains("checkpoint format 2"), "{text}");
+    let reads = format!("checkpoint format {}", icetank_io::checkpoint::CHECKPOINT_FORMAT);
+    assert!(text.contains("older than 0.2.0") && text.contains(&reads), "{text}");
     let mut future = current.clone();
     future[8..12].copy_from_slice(&9u32.to_le_bytes());
     std::fs::write(d.join("checkpoint.bin"), &future).unwrap();

@@ -34,7 +34,8 @@ pub fn standard_problem(nx: usize, ny: usize) -> World {
         radius_multiplier: 1.0,
         damping_ratio: 0.05,
     };
-    let material = ContactMaterial { modulus: 7.5e6, poisson: 0.3, friction: 0.3, restitution: 0.5 };
+    let material =
+        ContactMaterial { modulus: 7.5e6, poisson: 0.3, friction: 0.3, restitution: 0.5, crushing_strength: None };
     let params = WorldParameters { dt: 1e-5, skin: 0.2 * r, ..Default::default() };
     let mut w = World::new(params, bonds, material);
     let sites = hcp_cells(nx, ny, r, LAYERS);

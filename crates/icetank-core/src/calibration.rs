@@ -48,7 +48,13 @@ pub struct TestResult {
 }
 
 fn world_for(bonds: BondParameters) -> World {
-    let material = ContactMaterial { modulus: bonds.modulus, poisson: bonds.poisson, friction: 0.2, restitution: 0.3 };
+    let material = ContactMaterial {
+        modulus: bonds.modulus,
+        poisson: bonds.poisson,
+        friction: 0.2,
+        restitution: 0.3,
+        crushing_strength: None,
+    };
     let params = WorldParameters { gravity: Vec3::ZERO, reorder_every: 0, ..Default::default() };
     World::new(params, bonds, material)
 }

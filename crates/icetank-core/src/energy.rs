@@ -29,12 +29,16 @@ pub struct EnergyLedger {
     /// Released by failing bonds: the elastic energy each held at failure, less what the
     /// contact that replaced it held at once.
     pub fracture: Real,
+    /// Taken out by crushing: contacts pressed beyond the crushing force, and the energy
+    /// elements crushed away held when they left.
+    #[serde(default)]
+    pub crushing: Real,
 }
 
 impl EnergyLedger {
     /// Everything taken out of the ice, J.
     pub fn dissipated(&self) -> Real {
-        self.bond_damping + self.contact_damping + self.friction + self.drag + self.fracture
+        self.bond_damping + self.contact_damping + self.friction + self.drag + self.fracture + self.crushing
     }
 }
 
@@ -48,6 +52,7 @@ impl std::ops::Add for EnergyLedger {
             friction: self.friction + o.friction,
             drag: self.drag + o.drag,
             fracture: self.fracture + o.fracture,
+            crushing: self.crushing + o.crushing,
         }
     }
 }
@@ -62,6 +67,7 @@ impl std::ops::Sub for EnergyLedger {
             friction: self.friction - o.friction,
             drag: self.drag - o.drag,
             fracture: self.fracture - o.fracture,
+            crushing: self.crushing - o.crushing,
         }
     }
 }

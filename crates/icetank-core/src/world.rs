@@ -29,7 +29,25 @@ pub struct ContactMaterial {
     pub friction: Real,
     /// Coefficient of restitution e of every contact.
     pub restitution: Real,
+    /// Crushing strength σ_cr of the ice, Pa (physics.md "Crushing"): no contact between
+    /// elements or with a structure carries more than σ_cr π r², no bond more than σ_cr π R̄² in
+    /// compression, and an element crushed to half its radius is crushed away. None: the
+    /// elements never crush.
+    #[serde(default)]
+    pub crushing_strength: Option<Real>,
 }
+
+impl ContactMaterial {
+    /// Largest elastic normal force of a contact of smaller radius `r_min`, N (σ_cr π r_min²;
+    /// infinite when the ice does not crush).
+    #[inline]
+    pub fn crushing_force(&self, r_min: Real) -> Real {
+        self.crushing_strength.map_or(Real::INFINITY, |s| s * std::f64::consts::PI * r_min * r_min)
+    }
+}
+
+/// Crushed depth, as a fraction of its radius, at which an element is crushed away.
+pub const CRUSHED_AWAY_DEPTH: Real = 0.5;
 
 /// A rigid plane (tank wall or floor): the half-space behind `point` along −`normal` is solid.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -174,6 +192,8 @@ pub struct World {
     pub breaks: Vec<BondBreak>,
     /// Bonds broken since the start.
     pub broken: usize,
+    /// Elements crushed away since the start, and their mass, kg.
+    crushed: (u64, Real),
     /// Work done on the ice and energy taken out of it since the world was built.
     pub energy: EnergyLedger,
     /// What the passes of the current step booked, added to `energy` when the step ends.
@@ -205,6 +225,7 @@ impl World {
             steps: 0,
             breaks: Vec::new(),
             broken: 0,
+            crushed: (0, 0.0),
             energy: EnergyLedger::default(),
             step_energy: EnergyLedger::default(),
             ready: false,
@@ -263,6 +284,9 @@ impl World {
         self.kick();
         self.timings.integration += t2.elapsed();
         self.energy = self.energy + std::mem::take(&mut self.step_energy);
+        if self.material.crushing_strength.is_some() {
+            self.crush_away();
+        }
         self.time += self.params.dt;
         self.steps += 1;
         if self.steps.is_multiple_of(self.params.guard_every.max(1)) {
@@ -358,7 +382,7 @@ impl World {
                     *x += *v * dt;
                 }
                 ParticleKind::Prescribed => *x += *v * dt,
-                ParticleKind::Clamped => {
+                ParticleKind::Clamped | ParticleKind::Crushed => {
                     *v = Vec3::ZERO;
                     *w = Vec3::ZERO;
                 }
@@ -484,21 +508,23 @@ impl World {
         let dt = self.params.dt;
         let c = &mut self.neighbours.contacts;
         let (a, b) = (&c.a, &c.b);
-        // Returns what the contact's dashpot and sliding took over the step, J.
-        let contact = |k: usize, spring: &mut Vec3, out: &mut BondOutput| -> (Real, Real) {
+        // Returns what the contact's dashpot, sliding and crushing took over the step, J.
+        let contact = |k: usize, spring: &mut Vec3, crushed: &mut Real, out: &mut BondOutput| -> [Real; 3] {
             let (i, j) = (a[k] as usize, b[k] as usize);
             let (pi, pj) = (p.positions[i], p.positions[j]);
             let (ri, rj) = (p.radii[i], p.radii[j]);
-            let Some((overlap, n_ab, _)) = contact_sphere_sphere(pi, ri, pj, rj) else {
+            let gone = p.kinds[i] == ParticleKind::Crushed || p.kinds[j] == ParticleKind::Crushed;
+            let Some((overlap, n_ab, _)) = contact_sphere_sphere(pi, ri, pj, rj).filter(|_| !gone) else {
                 *spring = Vec3::ZERO;
+                *crushed = 0.0;
                 *out = BondOutput::default();
-                return (0.0, 0.0);
+                return [0.0; 3];
             };
             let xc = pi + n_ab * (ri - 0.5 * overlap);
             let vi = p.velocities[i] + p.angular_velocities[i].cross(xc - pi);
             let vj = p.velocities[j] + p.angular_velocities[j].cross(xc - pj);
             let kn = sphere_sphere_stiffness(m.modulus, ri, rj);
-            let law = ContactLaw::new(kn, m.poisson, zeta, m.friction);
+            let law = ContactLaw::new(kn, m.poisson, zeta, m.friction).crushing_at(m.crushing_force(ri.min(rj)));
             let res = law.force(ContactInput {
                 overlap,
                 normal: -n_ab,
@@ -506,26 +532,31 @@ impl World {
                 spring: *spring,
                 effective_mass: Self::pair_inertia(p, i, j).0,
                 dt,
+                crushed: *crushed,
             });
             *spring = res.spring;
+            *crushed = res.crushed;
             *out = BondOutput { force_on_a: res.force, torque_on_a: (xc - pi).cross(res.force) };
-            (res.damped, res.slid)
+            [res.damped, res.slid, res.crushing]
         };
-        let sums: Vec<(Real, Real)> = par_chunks_mut!(c.springs, REDUCE_CHUNK)
+        let sums: Vec<[Real; 3]> = par_chunks_mut!(c.springs, REDUCE_CHUNK)
+            .zip(par_chunks_mut!(c.crushed, REDUCE_CHUNK))
             .zip(par_chunks_mut!(c.outputs, REDUCE_CHUNK))
             .enumerate()
-            .map(|(ci, (springs, outputs))| {
-                let mut sum = (0.0, 0.0);
-                for (o, (spring, out)) in springs.iter_mut().zip(outputs.iter_mut()).enumerate() {
-                    let (damped, slid) = contact(ci * REDUCE_CHUNK + o, spring, out);
-                    sum = (sum.0 + damped, sum.1 + slid);
+            .map(|(ci, ((springs, crushed), outputs))| {
+                let mut sum = [0.0; 3];
+                for (o, ((spring, crushed), out)) in springs.iter_mut().zip(crushed).zip(outputs.iter_mut()).enumerate()
+                {
+                    let booked = contact(ci * REDUCE_CHUNK + o, spring, crushed, out);
+                    sum = [sum[0] + booked[0], sum[1] + booked[1], sum[2] + booked[2]];
                 }
                 sum
             })
             .collect();
-        for (damped, slid) in sums {
+        for [damped, slid, crushing] in sums {
             self.step_energy.contact_damping += damped;
             self.step_energy.friction += slid;
+            self.step_energy.crushing += crushing;
         }
     }
 
@@ -536,6 +567,7 @@ impl World {
         let bp = self.bond_parameters;
         let dt = self.params.dt;
         let time = self.time;
+        let crushing_strength = self.material.crushing_strength.unwrap_or(Real::INFINITY);
         let bonds = &mut self.bonds;
         let (a, b, rest) = (&bonds.a, &bonds.b, &bonds.rest_lengths);
         type Chunk<'a> = (usize, ((&'a mut [crate::bonds::BondState], &'a mut [BondOutput]), &'a mut [bool]));
@@ -565,6 +597,7 @@ impl World {
                         inertia,
                         rest_length: rest[k],
                         dt,
+                        crushing_strength,
                     },
                 );
                 *s = u.state;
@@ -680,6 +713,7 @@ impl World {
                             spring: *spring,
                             effective_mass: Self::dynamic_mass(p, i).min(p.masses[i]),
                             dt,
+                            crushed: 0.0,
                         });
                         *spring = res.spring;
                         f += res.force;
@@ -760,23 +794,29 @@ impl World {
     fn mesh_contacts(&mut self) {
         let dt = self.params.dt;
         let zeta = damping_ratio_for_restitution(self.material.restitution);
-        let (modulus, poisson) = (self.material.modulus, self.material.poisson);
+        let material = self.material;
         for si in 0..self.structures.len() {
             let friction = self.structures[si].friction;
             let law_for = |r: Real| {
-                let kn = sphere_wall_stiffness(modulus, r);
-                ContactLaw::new(kn, poisson, zeta, friction)
+                let kn = sphere_wall_stiffness(material.modulus, r);
+                ContactLaw::new(kn, material.poisson, zeta, friction).crushing_at(material.crushing_force(r))
             };
             // The buffers live in the structure (sized when candidates are found): taken out for
             // the pass and put back, so the step allocates nothing here.
             let mut outputs = std::mem::take(&mut self.structures[si].outputs);
             let mut springs = std::mem::take(&mut self.structures[si].candidates.springs);
+            let mut crushed = std::mem::take(&mut self.structures[si].candidates.crushed);
             let s = &self.structures[si];
             let p = &self.particles;
             let cand = &s.candidates;
             outputs.resize(cand.active.len(), MeshForce::default());
-            par_iter_mut!(outputs).zip(par_iter_mut!(springs)).enumerate().for_each(|(k, (out, spring))| {
+            let histories = par_iter_mut!(springs).zip(par_iter_mut!(crushed));
+            par_iter_mut!(outputs).zip(histories).enumerate().for_each(|(k, (out, (spring, crushed)))| {
                 let i = cand.active[k] as usize;
+                if p.kinds[i] == ParticleKind::Crushed {
+                    (*out, *spring, *crushed) = (MeshForce::default(), Vec3::ZERO, 0.0);
+                    return;
+                }
                 let tris = &cand.triangles[cand.start[k] as usize..cand.start[k + 1] as usize];
                 let state = SphereState {
                     position: p.positions[i],
@@ -785,9 +825,9 @@ impl World {
                     radius: p.radii[i],
                     mass: Self::dynamic_mass(p, i).min(p.masses[i]),
                 };
-                let (o, sp) = mesh_force(s, tris, state, *spring, &law_for(p.radii[i]), dt);
+                let (o, history) = mesh_force(s, tris, state, (*spring, *crushed), &law_for(p.radii[i]), dt);
                 *out = o;
-                *spring = sp;
+                (*spring, *crushed) = history;
             });
             let mut load = StructureLoad::default();
             let s = &mut self.structures[si];
@@ -811,11 +851,13 @@ impl World {
                         booked.work += o.force.dot(s.velocity) * dt;
                         booked.contact_damping += o.damped;
                         booked.friction += o.slid;
+                        booked.crushing += o.crushing;
                     }
                 }
             }
             self.step_energy = self.step_energy + booked;
             s.candidates.springs = springs;
+            s.candidates.crushed = crushed;
             s.outputs = outputs;
             s.load = load;
         }
@@ -850,8 +892,13 @@ impl World {
         let mut worst = (0.0, 0usize);
         for k in 0..c.len() {
             let (i, j) = (c.a[k] as usize, c.b[k] as usize);
+            if p.kinds[i] == ParticleKind::Crushed || p.kinds[j] == ParticleKind::Crushed {
+                continue;
+            }
             let rmin = p.radii[i].min(p.radii[j]);
-            let overlap = p.radii[i] + p.radii[j] - p.positions[i].distance(p.positions[j]);
+            // The spring's share of the overlap: crushed depth is ice that is gone, not a
+            // spring pressed too far.
+            let overlap = p.radii[i] + p.radii[j] - p.positions[i].distance(p.positions[j]) - c.crushed[k];
             if overlap / rmin > worst.0 {
                 worst = (overlap / rmin, k);
             }
@@ -931,21 +978,17 @@ impl World {
         let m = self.material;
         let law = |kn: Real, friction: Real| ContactLaw::new(kn, m.poisson, 0.0, friction);
         let c = &self.neighbours.contacts;
-        let contacts = crate::parallel::sum_indexed(c.len(), 0.0, |k| {
-            let (i, j) = (c.a[k] as usize, c.b[k] as usize);
-            match contact_sphere_sphere(p.positions[i], p.radii[i], p.positions[j], p.radii[j]) {
-                Some((overlap, _, _)) => law(sphere_sphere_stiffness(m.modulus, p.radii[i], p.radii[j]), m.friction)
-                    .stored_energy(overlap, c.springs[k]),
-                None => 0.0,
-            }
-        });
+        let contacts = crate::parallel::sum_indexed(c.len(), 0.0, |k| self.contact_energy(k));
         let np = self.planes.len();
         let walls = crate::parallel::sum_indexed(p.len(), 0.0, |i| {
             let mut e = 0.0;
             for (k, pl) in self.planes.iter().enumerate() {
                 if let Some((overlap, _)) = contact_sphere_plane(p.positions[i], p.radii[i], pl.point, pl.normal) {
-                    e += law(sphere_wall_stiffness(m.modulus, p.radii[i]), pl.friction)
-                        .stored_energy(overlap, self.plane_springs[i * np + k]);
+                    e += law(sphere_wall_stiffness(m.modulus, p.radii[i]), pl.friction).stored_energy(
+                        overlap,
+                        0.0,
+                        self.plane_springs[i * np + k],
+                    );
                 }
             }
             e
@@ -958,6 +1001,125 @@ impl World {
             .map(|(o, _)| o.stored)
             .sum();
         EnergyState { kinetic, elastic: bonds + contacts + walls + meshes, potential }
+    }
+
+    /// Elastic energy held by sphere–sphere contact `k` of the list, J (0 for a pair of which an
+    /// element was crushed away).
+    fn contact_energy(&self, k: usize) -> Real {
+        let p = &self.particles;
+        let m = self.material;
+        let c = &self.neighbours.contacts;
+        let (i, j) = (c.a[k] as usize, c.b[k] as usize);
+        if p.kinds[i] == ParticleKind::Crushed || p.kinds[j] == ParticleKind::Crushed {
+            return 0.0;
+        }
+        match contact_sphere_sphere(p.positions[i], p.radii[i], p.positions[j], p.radii[j]) {
+            Some((overlap, _, _)) => {
+                ContactLaw::new(sphere_sphere_stiffness(m.modulus, p.radii[i], p.radii[j]), m.poisson, 0.0, m.friction)
+                    .stored_energy(overlap, c.crushed[k], c.springs[k])
+            }
+            None => 0.0,
+        }
+    }
+
+    /// Crushes away every free element whose crushed depth (its share of each sphere contact's,
+    /// plus each structure contact's) has reached [`CRUSHED_AWAY_DEPTH`] of its radius: its
+    /// bonds fail in crushing, it leaves every contact, and the energy it held (kinetic,
+    /// potential, and elastic in its bonds and contacts) is booked as crushing.
+    fn crush_away(&mut self) {
+        let p = &self.particles;
+        let c = &self.neighbours.contacts;
+        let mut depth: Vec<(u32, Real)> = Vec::new();
+        for k in (0..c.len()).filter(|&k| c.crushed[k] > 0.0) {
+            let (i, j) = (c.a[k], c.b[k]);
+            let (ri, rj) = (p.radii[i as usize], p.radii[j as usize]);
+            depth.push((i, c.crushed[k] * ri / (ri + rj)));
+            depth.push((j, c.crushed[k] * rj / (ri + rj)));
+        }
+        for s in &self.structures {
+            let cand = &s.candidates;
+            depth.extend(
+                (0..cand.active.len()).filter(|&k| cand.crushed[k] > 0.0).map(|k| (cand.active[k], cand.crushed[k])),
+            );
+        }
+        if depth.is_empty() {
+            return;
+        }
+        depth.sort_unstable_by_key(|d| d.0);
+        let mut gone: Vec<usize> = Vec::new();
+        for run in depth.chunk_by(|x, y| x.0 == y.0) {
+            let i = run[0].0 as usize;
+            let total: Real = run.iter().map(|d| d.1).sum();
+            if p.kinds[i] == ParticleKind::Free && total >= CRUSHED_AWAY_DEPTH * p.radii[i] {
+                gone.push(i);
+            }
+        }
+        for i in gone {
+            self.crush_element(i);
+        }
+    }
+
+    /// Takes element `i` out of the ice (see [`World::crush_away`]).
+    fn crush_element(&mut self, i: usize) {
+        let p = &self.particles;
+        let mut held = 0.5 * p.masses[i] * p.velocities[i].length_squared()
+            + 0.5 * p.inertias[i] * p.angular_velocities[i].length_squared()
+            - p.masses[i] * self.params.gravity.dot(p.positions[i]);
+        if let Some(w) = &self.water {
+            held += buoyancy_potential(w, p.positions[i].z, p.radii[i], p.volumes[i]);
+        }
+        for &e in self.neighbours.contacts.incidence.of(i) {
+            held += self.contact_energy((e >> 1) as usize);
+        }
+        for s in &self.structures {
+            let cand = &s.candidates;
+            if let Ok(k) = cand.active.binary_search(&(i as u32))
+                && s.outputs.get(k).is_some_and(|o| o.in_contact)
+            {
+                held += s.outputs[k].stored;
+            }
+        }
+        let entries: Vec<usize> = self.bond_incidence.of(i).iter().map(|&e| (e >> 1) as usize).collect();
+        for k in entries {
+            if !self.bonds.intact[k] {
+                continue;
+            }
+            let (a, b) = (self.bonds.a[k] as usize, self.bonds.b[k] as usize);
+            let length = p.positions[a].distance(p.positions[b]);
+            let rest = self.bonds.rest_lengths[k];
+            held += crate::bonds::bond_energy(
+                &self.bond_parameters,
+                &self.bonds.states[k],
+                p.radii[a],
+                p.radii[b],
+                rest,
+                length,
+            );
+            self.bonds.intact[k] = false;
+            self.bonds.outputs[k] = BondOutput::default();
+            self.bonds.intact_count -= 1;
+            self.broken += 1;
+            self.breaks.push(BondBreak {
+                time: self.time,
+                labels: (p.labels[a], p.labels[b]),
+                position: 0.5 * (p.positions[a] + p.positions[b]),
+                mode: crate::bonds::BreakMode::Crushing,
+                normal_stress: 0.0,
+                shear_stress: 0.0,
+            });
+        }
+        self.energy.crushing += held;
+        self.crushed.0 += 1;
+        self.crushed.1 += self.particles.masses[i];
+        let p = &mut self.particles;
+        p.kinds[i] = ParticleKind::Crushed;
+        p.velocities[i] = Vec3::ZERO;
+        p.angular_velocities[i] = Vec3::ZERO;
+    }
+
+    /// Elements crushed away so far and their mass, kg.
+    pub fn crushed_away(&self) -> (u64, Real) {
+        self.crushed
     }
 
     /// Slot of each stable label.

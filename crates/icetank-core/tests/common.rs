@@ -21,7 +21,7 @@ pub fn bond_params(strength: f64) -> BondParameters {
 }
 
 pub fn material(friction: f64, restitution: f64) -> ContactMaterial {
-    ContactMaterial { modulus: E, poisson: 0.3, friction, restitution }
+    ContactMaterial { modulus: E, poisson: 0.3, friction, restitution, crushing_strength: None }
 }
 
 pub fn world(dt: f64, gravity: Vec3, strength: f64, friction: f64, restitution: f64) -> World {

@@ -280,3 +280,71 @@ fn undamped_bonded_lattice_conserves_energy() {
     assert!(drift < 1e-4, "drift {drift}");
     assert_eq!(w.broken, 0);
 }
+
+/// A free sphere between a clamped one and a prescribed one that closes in at speed v, all
+/// elements crushing at σ_cr.
+fn squeeze(sigma: f64, bonded: bool) -> icetank_core::World {
+    let r = 0.01;
+    let mut w = world(1e-5, Vec3::ZERO, 62e3, 0.2, 0.3);
+    w.material.crushing_strength = Some(sigma);
+    let c = sphere(&mut w, Vec3::ZERO, r, ParticleKind::Clamped);
+    let f = sphere(&mut w, Vec3::new(2.0 * r, 0.0, 0.0), r, ParticleKind::Free);
+    let p = sphere(&mut w, Vec3::new(4.0 * r, 0.0, 0.0), r, ParticleKind::Prescribed);
+    if bonded {
+        w.bonds.push(c as u32, f as u32, 2.0 * r);
+        w.bonds.push(f as u32, p as u32, 2.0 * r);
+    }
+    w.particles.velocities[p] = Vec3::new(-0.05, 0.0, 0.0);
+    w.params.reorder_every = 0;
+    w
+}
+
+#[test]
+fn a_bond_pressed_past_the_crushing_strength_fails_in_crushing_and_its_contact_holds_the_crushing_force() {
+    let (r, sigma) = (0.01, 30e3);
+    let mut w = squeeze(sigma, true);
+    let area = std::f64::consts::PI * r * r;
+    let mut first = None;
+    for _ in 0..4000 {
+        w.step().unwrap();
+        if let Some(e) = w.take_breaks().into_iter().next() {
+            first.get_or_insert(e);
+        }
+        // Whatever the overlap, the clamped element never feels more than σ_cr A (+ the
+        // dashpot of a slow approach).
+        let push = -w.particles.forces[0].x;
+        assert!(push < sigma * area * 1.02, "{push} N against {} N", sigma * area);
+    }
+    let e = first.expect("the bond crushed");
+    assert_eq!(e.mode, BreakMode::Crushing);
+    // At failure the mean compressive stress was σ_cr: with both bonds equally pressed, each
+    // bond is shortened by σ_cr d₀ / E.
+    assert!(w.neighbours.contacts.crushed.iter().any(|&d| d > 0.0), "the contacts crushed on");
+}
+
+#[test]
+fn an_element_crushed_to_half_its_radius_leaves_the_ice_and_the_budget_closes() {
+    let sigma = 30e3;
+    let mut w = squeeze(sigma, false);
+    w.prepare();
+    let start = w.energy_state();
+    let ledger = w.energy;
+    let mut crushed_at = None;
+    // Closing at 0.05 m/s, the two contacts crush the free element by r/2 after about
+    // 2 (r/2) / 0.05 m/s = 0.2 s.
+    for step in 0..30_000 {
+        w.step().unwrap();
+        if crushed_at.is_none() && w.particles.kinds[1] == ParticleKind::Crushed {
+            crushed_at = Some(step);
+        }
+    }
+    let at = crushed_at.expect("the free element was crushed away") as f64 * w.params.dt;
+    assert!((at / 0.2 - 1.0).abs() < 0.05, "crushed away at {at} s");
+    assert_eq!(w.crushed_away().0, 1);
+    // Gone: no force on it and none from it, at rest where it was.
+    assert_eq!(w.particles.velocities[1], Vec3::ZERO);
+    assert_eq!(w.particles.forces[0], Vec3::ZERO, "the clamped element no longer feels it");
+    let b = icetank_core::energy::EnergyBalance::new(ledger, start, w.energy, w.energy_state());
+    assert!(b.ledger.work > 0.0 && b.ledger.crushing > 0.9 * b.ledger.work);
+    assert!(b.residual().abs() < 0.01 * b.ledger.work, "residual {} of {} J", b.residual(), b.ledger.work);
+}

@@ -111,6 +111,7 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
         poisson: m.poisson,
         friction: m.friction,
         restitution: m.restitution,
+        crushing_strength: ice.crushing_strength(),
     };
     let params = WorldParameters {
         dt: 1.0,

@@ -156,6 +156,15 @@ pub struct IceMaterial {
     /// Bond disk radius over element radius λ̄.
     #[serde(default = "unit")]
     pub bond_radius_ratio: f64,
+    /// Whether elements crush (physics.md "Crushing"): contacts carry at most σ_cr π r², bonds
+    /// fail when pressed beyond σ_cr, elements crushed to half their radius leave the ice.
+    /// Off: the paper's elastic elements.
+    #[serde(default = "yes")]
+    pub crushing: bool,
+    /// Crushing strength σ_cr, Pa (default: `ice.measured.compressive_strength`; without
+    /// either, the elements do not crush).
+    #[serde(default)]
+    pub crushing_strength: Option<f64>,
 
     /// Measured strengths to calibrate the bond strengths against (virtual tests at the case's
     /// resolution, run once and cached; see docs/calibration.md).
@@ -188,6 +197,18 @@ fn bond_damping() -> f64 {
 }
 fn unit() -> f64 {
     1.0
+}
+fn yes() -> bool {
+    true
+}
+
+impl Ice {
+    /// Crushing strength of the elements, Pa, when they crush: `ice.material.crushing_strength`,
+    /// else the measured compressive strength.
+    pub fn crushing_strength(&self) -> Option<f64> {
+        let m = &self.material;
+        if m.crushing { m.crushing_strength.or(self.measured.compressive_strength) } else { None }
+    }
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -680,6 +701,15 @@ pub fn validate(c: &Case) -> Result<(), (String, String)> {
     )?;
     check("ice.material.bond_damping", m.bond_damping, 0.0, 0.2, "the bond damping ratio")?;
     check("ice.material.bond_radius_ratio", m.bond_radius_ratio, 0.1, 1.0, "λ̄")?;
+    if let Some(v) = m.crushing_strength {
+        if !m.crushing {
+            return Err((
+                "ice.material.crushing_strength".into(),
+                "given with crushing = false: remove one of the two".into(),
+            ));
+        }
+        check("ice.material.crushing_strength", v, 100.0, 1e9, "the crushing strength (Pa)")?;
+    }
     for (k, v) in [
         ("ice.measured.flexural_strength", i.measured.flexural_strength),
         ("ice.measured.compressive_strength", i.measured.compressive_strength),

@@ -175,6 +175,7 @@ pub fn plot_energy(path: &Path, h: &crate::report::EnergyHistory, title: &str) -
         ("work_j", "work of the structures", RGBColor(0, 0, 0)),
         ("dissipated_j", "dissipated", RGBColor(200, 30, 30)),
         ("fracture_j", "of which fracture", RGBColor(230, 140, 30)),
+        ("crushing_j", "of which crushing", RGBColor(150, 90, 40)),
         ("kinetic_j", "kinetic", RGBColor(30, 60, 200)),
         ("elastic_j", "elastic", RGBColor(30, 140, 30)),
         ("potential_j", "potential (change)", RGBColor(140, 60, 160)),
@@ -242,7 +243,7 @@ pub fn plot_snapshot(path: &Path, world: &World, t: f64, title: &str) -> Result<
     let mut order: Vec<usize> = (0..n)
         .filter(|&i| {
             let x = p.positions[i];
-            x.x > x0 && x.x < x1 && x.y > y0 && x.y < y1
+            x.x > x0 && x.x < x1 && x.y > y0 && x.y < y1 && p.kinds[i] != icetank_core::particles::ParticleKind::Crushed
         })
         .collect();
     order.sort_by(|&a, &b| p.positions[a].z.total_cmp(&p.positions[b].z));

@@ -113,7 +113,7 @@ impl LoadRecorder {
     }
 }
 
-pub const ENERGY_HEADER: &str = "time_s,work_j,dissipated_j,bond_damping_j,contact_damping_j,friction_j,drag_j,fracture_j,kinetic_j,elastic_j,potential_j,residual_j";
+pub const ENERGY_HEADER: &str = "time_s,work_j,dissipated_j,bond_damping_j,contact_damping_j,friction_j,drag_j,fracture_j,crushing_j,kinetic_j,elastic_j,potential_j,residual_j";
 
 /// The budget's reference: the ledger and the state when the tow started.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -156,7 +156,7 @@ impl EnergyRecorder {
         let l = &b.ledger;
         writeln!(
             self.file,
-            "{t:.6},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+            "{t:.6},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
             l.work,
             l.dissipated(),
             l.bond_damping,
@@ -164,6 +164,7 @@ impl EnergyRecorder {
             l.friction,
             l.drag,
             l.fracture,
+            l.crushing,
             b.end.kinetic,
             b.end.elastic,
             b.end.potential - b.start.potential,
@@ -315,11 +316,14 @@ fn export(path: &Path, piece: vtkio::model::UnstructuredGridPiece) -> Result<(),
 }
 
 pub fn write_particles_vtu(path: &Path, world: &World) -> Result<(), IoError> {
+    use icetank_core::particles::ParticleKind;
     use vtkio::model::*;
     let p = &world.particles;
-    let n = p.len();
-    let points: Vec<f64> = p.positions.iter().flat_map(|x| x.to_array()).collect();
-    let intact = world.bonds.intact_per_particle(n);
+    let intact_all = world.bonds.intact_per_particle(p.len());
+    // Elements crushed away are no longer ice.
+    let kept: Vec<usize> = (0..p.len()).filter(|&i| p.kinds[i] != ParticleKind::Crushed).collect();
+    let n = kept.len();
+    let points: Vec<f64> = kept.iter().flat_map(|&i| p.positions[i].to_array()).collect();
     let piece = UnstructuredGridPiece {
         points: IOBuffer::F64(points),
         cells: Cells {
@@ -328,13 +332,15 @@ pub fn write_particles_vtu(path: &Path, world: &World) -> Result<(), IoError> {
         },
         data: Attributes {
             point: vec![
-                Attribute::scalars("radius", 1).with_data(IOBuffer::F64(p.radii.clone())),
+                Attribute::scalars("radius", 1).with_data(IOBuffer::F64(kept.iter().map(|&i| p.radii[i]).collect())),
                 Attribute::vectors("velocity")
-                    .with_data(IOBuffer::F64(p.velocities.iter().flat_map(|v| v.to_array()).collect())),
+                    .with_data(IOBuffer::F64(kept.iter().flat_map(|&i| p.velocities[i].to_array()).collect())),
                 Attribute::scalars("intact_bonds", 1)
-                    .with_data(IOBuffer::I32(intact.iter().map(|&c| c as i32).collect())),
-                Attribute::scalars("floe", 1).with_data(IOBuffer::I32(p.floes.iter().map(|&f| f as i32).collect())),
-                Attribute::scalars("element", 1).with_data(IOBuffer::I32(p.labels.iter().map(|&l| l as i32).collect())),
+                    .with_data(IOBuffer::I32(kept.iter().map(|&i| intact_all[i] as i32).collect())),
+                Attribute::scalars("floe", 1)
+                    .with_data(IOBuffer::I32(kept.iter().map(|&i| p.floes[i] as i32).collect())),
+                Attribute::scalars("element", 1)
+                    .with_data(IOBuffer::I32(kept.iter().map(|&i| p.labels[i] as i32).collect())),
             ],
             cell: vec![],
         },

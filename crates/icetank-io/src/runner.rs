@@ -111,6 +111,8 @@ pub struct EnergySummary {
     pub friction_j: f64,
     pub drag_j: f64,
     pub fracture_j: f64,
+    /// Taken out by crushing (contacts beyond the crushing force, elements crushed away).
+    pub crushing_j: f64,
     pub kinetic_j: f64,
     pub kinetic_start_j: f64,
     pub elastic_j: f64,
@@ -132,6 +134,7 @@ impl From<icetank_core::energy::EnergyBalance> for EnergySummary {
             friction_j: l.friction,
             drag_j: l.drag,
             fracture_j: l.fracture,
+            crushing_j: l.crushing,
             kinetic_j: b.end.kinetic,
             kinetic_start_j: b.start.kinetic,
             elastic_j: b.end.elastic,
@@ -152,6 +155,11 @@ pub struct ElementExtremes {
     pub max_height_m: f64,
     pub max_height_time_s: f64,
     pub max_height_element: u32,
+    /// Elements crushed away (physics.md "Crushing") and their mass, kg.
+    pub crushed_away: u64,
+    pub crushed_mass_kg: f64,
+    /// Crushing strength σ_cr the elements crushed at, Pa (null: they do not crush).
+    pub crushing_strength_pa: Option<f64>,
     pub note: String,
 }
 
@@ -584,6 +592,9 @@ fn summarise(
             max_height_m: extremes.max_height.value,
             max_height_time_s: extremes.max_height.time_s,
             max_height_element: extremes.max_height.element,
+            crushed_away: world.crushed_away().0,
+            crushed_mass_kg: world.crushed_away().1,
+            crushing_strength_pa: world.material.crushing_strength,
             note: "over the free (unclamped) elements, sampled every 100 steps from the start of the run; \
                    height of the element's centre above the still-water level; times are tow time"
                 .into(),

@@ -36,6 +36,9 @@ impl BondParameters {
 pub enum BreakMode {
     Tensile,
     Shear,
+    /// The mean compressive stress −F_n/A passed the ice's crushing strength, or one of the
+    /// two elements was crushed away at a structure or another element.
+    Crushing,
 }
 
 impl BreakMode {
@@ -43,6 +46,7 @@ impl BreakMode {
         match self {
             BreakMode::Tensile => "tensile",
             BreakMode::Shear => "shear",
+            BreakMode::Crushing => "crushing",
         }
     }
 }
@@ -98,6 +102,9 @@ pub struct BondInput {
     pub inertia: Real,
     pub rest_length: Real,
     pub dt: Real,
+    /// Crushing strength σ_cr of the ice, Pa: the bond fails when −F_n/A exceeds it
+    /// (infinite: never in compression).
+    pub crushing_strength: Real,
 }
 
 /// Result of one bond update.
@@ -148,8 +155,11 @@ pub fn update_bond(p: &BondParameters, s: BondState, b: BondInput) -> BondUpdate
     let tau_strength = p.shear_strength + p.friction * compression;
     let tensile = sigma > p.normal_strength;
     let sheared = tau > tau_strength;
-    if tensile || sheared {
-        let mode = if tensile && (!sheared || sigma / p.normal_strength >= tau / tau_strength) {
+    let crushed = compression > b.crushing_strength;
+    if tensile || sheared || crushed {
+        let mode = if crushed {
+            BreakMode::Crushing
+        } else if tensile && (!sheared || sigma / p.normal_strength >= tau / tau_strength) {
             BreakMode::Tensile
         } else {
             BreakMode::Shear

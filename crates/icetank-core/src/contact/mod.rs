@@ -6,7 +6,9 @@ pub mod geometry;
 use crate::math::{Real, Vec3, project_keep_length};
 use serde::{Deserialize, Serialize};
 
-/// Linear spring–dashpot normal force with an incremental Coulomb-capped tangential spring.
+/// Linear spring–dashpot normal force with an incremental Coulomb-capped tangential spring;
+/// with a crushing force, elastic–perfectly plastic in the normal direction (the ice crushes at
+/// its compressive strength, physics.md "Crushing").
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ContactLaw {
     /// Normal stiffness k_n, N/m.
@@ -17,6 +19,9 @@ pub struct ContactLaw {
     pub damping_ratio: Real,
     /// Coulomb friction coefficient μ.
     pub friction: Real,
+    /// Largest elastic normal force F_y = σ_cr A, N: beyond it the overlap grows as crushed
+    /// depth, not as spring. Infinite for an elastic contact.
+    pub crushing_force: Real,
 }
 
 /// State of one contact as the law sees it.
@@ -33,6 +38,8 @@ pub struct ContactInput {
     /// Effective mass m* of the pair (m for a rigid wall), kg.
     pub effective_mass: Real,
     pub dt: Real,
+    /// Crushed depth δ_p of the contact so far, m: the spring holds δ − δ_p.
+    pub crushed: Real,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -48,6 +55,11 @@ pub struct ContactOutput {
     pub damped: Real,
     /// Energy lost to Coulomb sliding over this step, J (0 while the contact sticks).
     pub slid: Real,
+    /// Crushed depth to store for the next step, m (never less than the input's).
+    pub crushed: Real,
+    /// Energy taken out by crushing over this step, J: F_y times the growth of the crushed
+    /// depth.
+    pub crushing: Real,
 }
 
 impl ContactLaw {
@@ -60,18 +72,38 @@ impl ContactLaw {
             tangential_stiffness: normal_stiffness / (2.0 * (1.0 + poisson)),
             damping_ratio,
             friction,
+            crushing_force: Real::INFINITY,
         }
     }
 
-    /// F_n = max(0, k_n δ + c_n δ̇); F_s += −k_s v_s Δt rotated into the tangent plane, capped
-    /// at μ F_n (SPEC §2.3, paper eq. 9).
+    /// The same law, crushing at normal force F_y (infinite: elastic).
+    #[inline]
+    pub fn crushing_at(self, crushing_force: Real) -> Self {
+        ContactLaw { crushing_force, ..self }
+    }
+
+    /// F_n = max(0, k_n (δ − δ_p) + c_n δ̇), at most F_y, with δ_p the crushed depth: a spring
+    /// pressed past F_y/k_n crushes instead (δ_p grows, F_n = F_y, no dashpot); F_s += −k_s v_s Δt rotated into the tangent plane, capped at μ F_n (SPEC §2.3,
+    /// paper eq. 9). A contact whose crushed depth exceeds its overlap is open: no force.
     #[inline]
     pub fn force(&self, c: ContactInput) -> ContactOutput {
         let vn = c.relative_velocity.dot(c.normal);
         let overlap_rate = -vn;
-        let damping = 2.0 * self.damping_ratio * (c.effective_mass * self.normal_stiffness).sqrt();
-        let elastic = self.normal_stiffness * c.overlap;
-        let normal_force = (elastic + damping * overlap_rate).max(0.0);
+        let compression = c.overlap - c.crushed;
+        let (elastic, normal_force, crushed, crushing) = if compression <= 0.0 {
+            (0.0, 0.0, c.crushed, 0.0)
+        } else {
+            let trial = self.normal_stiffness * compression;
+            if trial > self.crushing_force {
+                // Crushing: the ice gives way at F_y whatever the rate.
+                let crushed = c.overlap - self.crushing_force / self.normal_stiffness;
+                (self.crushing_force, self.crushing_force, crushed, self.crushing_force * (crushed - c.crushed))
+            } else {
+                let damping = 2.0 * self.damping_ratio * (c.effective_mass * self.normal_stiffness).sqrt();
+                let total = (trial + damping * overlap_rate).clamp(0.0, self.crushing_force);
+                (trial, total, c.crushed, 0.0)
+            }
+        };
         let vt = c.relative_velocity - c.normal * vn;
         let before = project_keep_length(c.spring, c.normal);
         let trial = before - vt * (self.tangential_stiffness * c.dt);
@@ -91,13 +123,14 @@ impl ContactLaw {
             }
         }
         let damped = (normal_force - elastic) * overlap_rate * c.dt;
-        ContactOutput { force: c.normal * normal_force + spring, normal_force, spring, damped, slid }
+        ContactOutput { force: c.normal * normal_force + spring, normal_force, spring, damped, slid, crushed, crushing }
     }
 
-    /// Elastic energy held by a contact of overlap δ and tangential spring F_s, J:
-    /// ½ k_n δ² + |F_s|² / 2k_s.
+    /// Elastic energy held by a contact of overlap δ, crushed depth δ_p and tangential spring
+    /// F_s, J: ½ k_n (δ − δ_p)² + |F_s|² / 2k_s.
     #[inline]
-    pub fn stored_energy(&self, overlap: Real, spring: Vec3) -> Real {
+    pub fn stored_energy(&self, overlap: Real, crushed: Real, spring: Vec3) -> Real {
+        let overlap = (overlap - crushed).max(0.0);
         let tangential = if self.tangential_stiffness > 0.0 {
             0.5 * spring.length_squared() / self.tangential_stiffness
         } else {
@@ -188,7 +221,7 @@ mod tests {
 
     #[test]
     fn tangential_force_never_exceeds_coulomb_cap() {
-        let law = ContactLaw { normal_stiffness: 1e5, tangential_stiffness: 4e4, damping_ratio: 0.0, friction: 0.2 };
+        let law = ContactLaw::new(1e5, 0.25, 0.0, 0.2);
         let out = law.force(ContactInput {
             overlap: 1e-4,
             normal: Vec3::Z,
@@ -196,6 +229,7 @@ mod tests {
             spring: Vec3::ZERO,
             effective_mass: 1.0,
             dt: 1e-3,
+            crushed: 0.0,
         });
         assert!((out.spring.length() - 0.2 * 10.0).abs() < 1e-12);
         assert!(out.spring.x < 0.0, "friction opposes sliding");
@@ -203,7 +237,7 @@ mod tests {
 
     #[test]
     fn sliding_loses_the_friction_work_and_sticking_loses_nothing() {
-        let law = ContactLaw { normal_stiffness: 1e5, tangential_stiffness: 4e4, damping_ratio: 0.0, friction: 0.2 };
+        let law = ContactLaw::new(1e5, 0.25, 0.0, 0.2);
         let (overlap, dt, v) = (1e-4, 1e-5, 0.5);
         let cap = 0.2 * 1e5 * overlap;
         let input = |spring: Vec3, speed: Real| ContactInput {
@@ -213,6 +247,7 @@ mod tests {
             spring,
             effective_mass: 1.0,
             dt,
+            crushed: 0.0,
         };
         // Steady sliding at the cap: F·v·Δt.
         let out = law.force(input(Vec3::new(-cap, 0.0, 0.0), v));
@@ -220,5 +255,64 @@ mod tests {
         // Below the cap the spring stores what the slip does: nothing is lost.
         let out = law.force(input(Vec3::new(-0.1 * cap, 0.0, 0.0), v));
         assert_eq!(out.slid, 0.0);
+    }
+
+    #[test]
+    fn a_crushing_contact_holds_its_crushing_force_and_gives_back_only_its_spring() {
+        // Pressed at constant speed far past F_y/k: the force stays at F_y, the crushed depth
+        // takes the rest of the overlap, and crushing books F_y times that depth.
+        let (k, fy, dt, v) = (1e5, 10.0, 1e-5, 0.1);
+        let law = ContactLaw::new(k, 0.3, 0.0, 0.2).crushing_at(fy);
+        let mut crushed = 0.0;
+        let mut booked = 0.0;
+        let steps = 2000;
+        let mut last = 0.0;
+        for n in 1..=steps {
+            let out = law.force(ContactInput {
+                overlap: v * dt * n as Real,
+                normal: Vec3::Z,
+                relative_velocity: Vec3::new(0.0, 0.0, -v),
+                spring: Vec3::ZERO,
+                effective_mass: 1.0,
+                dt,
+                crushed,
+            });
+            assert!(out.normal_force <= fy * (1.0 + 1e-12));
+            assert!(out.crushed >= crushed, "crushed depth never shrinks");
+            crushed = out.crushed;
+            booked += out.crushing;
+            last = out.normal_force;
+        }
+        let overlap = v * dt * steps as Real;
+        assert!((last - fy).abs() < 1e-9);
+        assert!((crushed - (overlap - fy / k)).abs() < 1e-15);
+        // Work in = ½ F_y δ_y (spring) + F_y δ_p (crushed): the budget closes exactly.
+        let work: Real = 0.5 * fy * (fy / k) + fy * crushed;
+        let stored = law.stored_energy(overlap, crushed, Vec3::ZERO);
+        assert!((booked + stored - work).abs() < 1e-12 * work, "{booked} + {stored} vs {work}");
+        assert!((stored - 0.5 * fy * fy / k).abs() < 1e-15);
+        // Released, the contact opens once the overlap falls below the crushed depth.
+        let open = law.force(ContactInput {
+            overlap: crushed * 0.999,
+            normal: Vec3::Z,
+            relative_velocity: Vec3::ZERO,
+            spring: Vec3::ZERO,
+            effective_mass: 1.0,
+            dt,
+            crushed,
+        });
+        assert_eq!(open.normal_force, 0.0);
+        assert_eq!(open.crushed, crushed);
+        // Without a crushing force the same overlap is all spring.
+        let elastic = ContactLaw::new(k, 0.3, 0.0, 0.2).force(ContactInput {
+            overlap,
+            normal: Vec3::Z,
+            relative_velocity: Vec3::ZERO,
+            spring: Vec3::ZERO,
+            effective_mass: 1.0,
+            dt,
+            crushed: 0.0,
+        });
+        assert!((elastic.normal_force - k * overlap).abs() < 1e-9 && elastic.crushing == 0.0);
     }
 }

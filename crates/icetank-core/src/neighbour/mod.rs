@@ -4,7 +4,7 @@
 
 use crate::bonds::{BondOutput, Bonds, Incidence};
 use crate::math::{PairKey, Real, Vec3};
-use crate::particles::Particles;
+use crate::particles::{ParticleKind, Particles};
 use serde::{Deserialize, Serialize};
 
 /// Particles binned into cubic cells, cell index = x + nx (y + ny z).
@@ -145,6 +145,8 @@ pub struct ContactList {
     pub b: Vec<u32>,
     /// Stored tangential force on A, N.
     pub springs: Vec<Vec3>,
+    /// Crushed depth δ_p of each pair, m (0 unless the ice crushes, physics.md "Crushing").
+    pub crushed: Vec<Real>,
     pub outputs: Vec<BondOutput>,
     pub incidence: Incidence,
 }
@@ -163,6 +165,7 @@ impl ContactList {
         self.a.push(a);
         self.b.push(b);
         self.springs.push(Vec3::ZERO);
+        self.crushed.push(0.0);
         self.outputs.push(BondOutput::default());
     }
 
@@ -209,11 +212,11 @@ impl Neighbours {
         let labels = &particles.labels;
         let c = &self.contacts;
         // Springs are stored as the force on the pair's first element: keep whose it was.
-        let mut history: Vec<(PairKey, u32, Vec3)> = (0..c.len())
-            .filter(|&k| c.springs[k] != Vec3::ZERO)
+        let mut history: Vec<(PairKey, u32, Vec3, Real)> = (0..c.len())
+            .filter(|&k| c.springs[k] != Vec3::ZERO || c.crushed[k] != 0.0)
             .map(|k| {
                 let la = labels[c.a[k] as usize];
-                (PairKey::new(la, labels[c.b[k] as usize]), la, c.springs[k])
+                (PairKey::new(la, labels[c.b[k] as usize]), la, c.springs[k], c.crushed[k])
             })
             .collect();
         history.sort_unstable_by_key(|h| h.0);
@@ -222,6 +225,7 @@ impl Neighbours {
         let skin = self.skin;
         let pos = &particles.positions;
         let radii = &particles.radii;
+        let gone = |i: usize| particles.kinds[i] == ParticleKind::Crushed;
         let bonded = |i: usize, j: u32| {
             bond_incidence.of(i).iter().any(|&e| {
                 let k = (e >> 1) as usize;
@@ -233,10 +237,10 @@ impl Neighbours {
         const CHUNK: usize = 512;
         let find = |chunk: usize| -> Vec<(u32, u32)> {
             let mut out = Vec::new();
-            for i in chunk * CHUNK..((chunk + 1) * CHUNK).min(n) {
+            for i in (chunk * CHUNK..((chunk + 1) * CHUNK).min(n)).filter(|&i| !gone(i)) {
                 let first = out.len();
                 grid.for_each_near(pos[i], |j| {
-                    if j as usize > i {
+                    if j as usize > i && !gone(j as usize) {
                         let reach = radii[i] + radii[j as usize] + skin;
                         if pos[i].distance_squared(pos[j as usize]) < reach * reach && !bonded(i, j) {
                             out.push((i as u32, j));
@@ -261,19 +265,22 @@ impl Neighbours {
         c.a.clear();
         c.b.clear();
         c.springs.clear();
+        c.crushed.clear();
         c.a.reserve(total);
         c.b.reserve(total);
         c.springs.reserve(total);
+        c.crushed.reserve(total);
         for &(i, j) in found.iter().flatten() {
             c.a.push(i);
             c.b.push(j);
             let key = PairKey::new(labels[i as usize], labels[j as usize]);
-            let spring = match history.binary_search_by_key(&key, |h| h.0) {
-                Ok(at) if history[at].1 == labels[i as usize] => history[at].2,
-                Ok(at) => -history[at].2,
-                Err(_) => Vec3::ZERO,
+            let (spring, crushed) = match history.binary_search_by_key(&key, |h| h.0) {
+                Ok(at) if history[at].1 == labels[i as usize] => (history[at].2, history[at].3),
+                Ok(at) => (-history[at].2, history[at].3),
+                Err(_) => (Vec3::ZERO, 0.0),
             };
             c.springs.push(spring);
+            c.crushed.push(crushed);
         }
         c.outputs.clear();
         c.outputs.resize(total, BondOutput::default());

@@ -12,6 +12,9 @@ pub enum ParticleKind {
     Clamped,
     /// Moves with its current velocity and spin whatever the forces (a prescribed motion).
     Prescribed,
+    /// Crushed away at a structure or between elements (physics.md "Crushing"): at rest where
+    /// it was crushed, and part of no bond, contact or load from then on.
+    Crushed,
 }
 
 /// What a new particle is made of; the store derives mass and inertia.

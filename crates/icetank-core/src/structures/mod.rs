@@ -81,6 +81,8 @@ pub struct Candidates {
     pub triangles: Vec<u32>,
     /// Tangential spring per active particle, N (one history per sphere and structure).
     pub springs: Vec<Vec3>,
+    /// Crushed depth per active particle, m (physics.md "Crushing").
+    pub crushed: Vec<Real>,
     /// Reference-point position at the last build.
     pub built_at: Option<Vec3>,
 }
@@ -100,9 +102,10 @@ pub struct MeshForce {
     pub normal_force: Real,
     /// Elastic energy held by the contact, J.
     pub stored: Real,
-    /// Energy taken out by its dashpot and by sliding over this step, J.
+    /// Energy taken out by its dashpot, by sliding and by crushing over this step, J.
     pub damped: Real,
     pub slid: Real,
+    pub crushing: Real,
 }
 
 /// A rigid structure.
@@ -340,12 +343,9 @@ impl Structure {
         }
         pairs.sort_unstable();
         let old = &self.candidates;
-        let mut history: Vec<(u32, Vec3)> = old
-            .active
-            .iter()
-            .zip(&old.springs)
-            .filter(|(_, s)| **s != Vec3::ZERO)
-            .map(|(&i, &s)| (labels[i as usize], s))
+        let mut history: Vec<(u32, Vec3, Real)> = (0..old.active.len())
+            .filter(|&k| old.springs[k] != Vec3::ZERO || old.crushed[k] != 0.0)
+            .map(|k| (labels[old.active[k] as usize], old.springs[k], old.crushed[k]))
             .collect();
         history.sort_unstable_by_key(|h| h.0);
         let mut cand = Candidates { built_at: Some(self.position), ..Default::default() };
@@ -356,11 +356,12 @@ impl Structure {
                     cand.start.push(cand.triangles.len() as u32);
                 }
                 cand.active.push(j);
-                let spring = match history.binary_search_by_key(&labels[j as usize], |h| h.0) {
-                    Ok(k) => history[k].1,
-                    Err(_) => Vec3::ZERO,
+                let (spring, crushed) = match history.binary_search_by_key(&labels[j as usize], |h| h.0) {
+                    Ok(k) => (history[k].1, history[k].2),
+                    Err(_) => (Vec3::ZERO, 0.0),
                 };
                 cand.springs.push(spring);
+                cand.crushed.push(crushed);
             }
             cand.triangles.push(t);
         }
@@ -398,13 +399,14 @@ pub fn mesh_force(
     structure: &Structure,
     triangles: &[u32],
     s: SphereState,
-    spring: Vec3,
+    (spring, crushed): (Vec3, Real),
     law: &ContactLaw,
     dt: Real,
-) -> (MeshForce, Vec3) {
+) -> (MeshForce, (Vec3, Real)) {
     let local = s.position - structure.position;
     let Some(c) = contact_sphere_mesh(&structure.mesh, triangles, local, s.radius) else {
-        return (MeshForce::default(), Vec3::ZERO);
+        // Apart, the pair forgets its crushed depth with its spring: another face meets next.
+        return (MeshForce::default(), (Vec3::ZERO, 0.0));
     };
     let arm = c.point - local;
     let v_surface = s.velocity + s.spin.cross(arm);
@@ -415,6 +417,7 @@ pub fn mesh_force(
         spring,
         effective_mass: s.mass,
         dt,
+        crushed,
     });
     let record = MeshForce {
         force: out.force,
@@ -423,9 +426,10 @@ pub fn mesh_force(
         in_contact: true,
         panel: c.triangle,
         normal_force: out.normal_force,
-        stored: law.stored_energy(c.overlap, out.spring),
+        stored: law.stored_energy(c.overlap, out.crushed, out.spring),
         damped: out.damped,
         slid: out.slid,
+        crushing: out.crushing,
     };
-    (record, out.spring)
+    (record, (out.spring, out.crushed))
 }
