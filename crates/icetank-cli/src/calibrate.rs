@@ -128,9 +128,25 @@ pub struct CalibrateArgs {
     /// alone: both bond strengths together).
     #[arg(long)]
     compressive: Option<f64>,
-    /// Target elastic modulus E, Pa (calibrates the element modulus).
+    /// Target elastic modulus E, Pa (calibrates the element modulus: from the plate-deflection
+    /// test with --method cantilever, from the bending slope with three-point; Δt ∝ 1/√E_p).
     #[arg(long)]
     modulus: Option<f64>,
+    /// How σ_f (and E) are measured: `three-point` (three-point bending in air) or
+    /// `cantilever` (in-situ cantilever and plate deflection on the floating sheet, as a basin
+    /// does; experimental: docs/calibration.md).
+    #[arg(long, default_value = "three-point", value_parser = ["cantilever", "three-point"])]
+    method: String,
+    /// In-situ tests: the time in which the cantilever should break, s.
+    #[arg(long, default_value_t = 1.0)]
+    loading_time: f64,
+    /// Water density of the in-situ tests, kg/m³.
+    #[arg(long, default_value_t = 1035.0)]
+    water_density: f64,
+    /// Write each test's curve (PNG) and numbers (JSON) of the final material into this folder
+    /// (runs the tests once more).
+    #[arg(long)]
+    curves: Option<PathBuf>,
     /// Run the tests once with the given micro parameters instead of iterating.
     #[arg(long)]
     evaluate: bool,
@@ -148,7 +164,7 @@ pub struct CalibrateArgs {
     /// Ice density, kg/m³.
     #[arg(long, default_value_t = 900.0)]
     density: f64,
-    /// Tool speed of the virtual tests, m/s.
+    /// Tool speed of the tests in air (three-point bending, compression), m/s.
     #[arg(long, default_value_t = 0.005)]
     speed: f64,
     /// Relative tolerance of the calibration.
@@ -193,6 +209,14 @@ pub fn cmd_calibrate(a: CalibrateArgs) -> CliResult<()> {
     positive("element-modulus", a.element_modulus)?;
     positive("bond-strength", a.bond_strength)?;
     positive("speed", a.speed)?;
+    positive("loading-time", a.loading_time)?;
+    positive("water-density", a.water_density)?;
+    if a.water_density <= a.density {
+        return Err(Failure::Input(format!(
+            "--water-density {} is not above the ice density {}: the sheet of the in-situ tests would not float",
+            a.water_density, a.density
+        )));
+    }
     for (name, v) in [("flexural", a.flexural), ("compressive", a.compressive), ("modulus", a.modulus)] {
         if let Some(v) = v {
             positive(name, v)?;
@@ -245,15 +269,33 @@ struct Outcome {
     bonds: icetank_core::bonds::BondParameters,
     bending: icetank_core::calibration::TestResult,
     compression: Option<icetank_core::calibration::TestResult>,
+    plate: Option<icetank_core::calibration::PlateResult>,
+    method: icetank_core::calibration::Method,
     iterations: usize,
     converged: bool,
     wall_s: f64,
 }
 
+fn method_of(a: &CalibrateArgs) -> icetank_core::calibration::Method {
+    use icetank_core::calibration::Method;
+    if a.method == "three-point" { Method::ThreePoint } else { Method::Cantilever }
+}
+
+fn specimen_of(a: &CalibrateArgs, radius: f64, layers: u32) -> icetank_core::calibration::Specimen {
+    icetank_core::calibration::Specimen {
+        speed: a.speed,
+        density: a.density,
+        loading_time: a.loading_time,
+        water_density: a.water_density,
+        method: method_of(a),
+        ..icetank_core::calibration::Specimen::new(radius, layers)
+    }
+}
+
 fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> {
     use icetank_core::bonds::BondParameters;
-    use icetank_core::calibration::{Specimen, Targets, calibrate, evaluate};
-    let specimen = Specimen { speed: a.speed, density: a.density, ..Specimen::new(radius, layers) };
+    use icetank_core::calibration::{Targets, calibrate, evaluate};
+    let specimen = specimen_of(a, radius, layers);
     let start = BondParameters {
         modulus: a.modulus.unwrap_or(a.element_modulus),
         poisson: a.poisson,
@@ -264,15 +306,19 @@ fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> 
         damping_ratio: 0.05,
     };
     let started = std::time::Instant::now();
-    let (bonds, bending, compression, iterations, converged) = if a.evaluate {
+    let (bonds, bending, compression, plate, iterations, converged) = if a.evaluate {
         let start = BondParameters { modulus: a.element_modulus, ..start };
-        let it = evaluate(start, &specimen, true).map_err(|e| Failure::Run(e.to_string()))?;
-        (it.bonds, it.bending, it.compression, 1, true)
+        let plate = specimen.method == icetank_core::calibration::Method::Cantilever;
+        let it = evaluate(start, &specimen, true, plate).map_err(|e| Failure::Run(e.to_string()))?;
+        (it.bonds, it.bending, it.compression, it.plate, 1, true)
     } else {
         let t = Targets { flexural: a.flexural, compressive: a.compressive, modulus: a.modulus };
         let c = calibrate(start, &specimen, &t, a.tolerance, 8).map_err(|e| Failure::Run(e.to_string()))?;
-        (c.bonds, c.bending, c.compression, c.iterations.len(), c.converged)
+        (c.bonds, c.bending, c.compression, c.plate, c.iterations.len(), c.converged)
     };
+    if let Some(dir) = &a.curves {
+        write_curves(dir, bonds, &specimen)?;
+    }
     Ok(Outcome {
         radius,
         layers,
@@ -280,10 +326,52 @@ fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> 
         bonds,
         bending,
         compression,
+        plate,
+        method: specimen.method,
         iterations,
         converged,
         wall_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// Every virtual test of the final material, each as `<test>.png` (its curve) and `<test>.json`
+/// (its numbers).
+fn write_curves(
+    dir: &std::path::Path,
+    bonds: icetank_core::bonds::BondParameters,
+    s: &icetank_core::calibration::Specimen,
+) -> CliResult<()> {
+    use icetank_core::calibration::*;
+    std::fs::create_dir_all(dir).map_err(|e| Failure::Run(format!("{}: {e}", dir.display())))?;
+    let run = |e: icetank_core::EngineError| Failure::Run(e.to_string());
+    // (file stem, numbers, curve, x label, y label)
+    type Test<'a> = (&'a str, serde_json::Value, Vec<(f64, f64)>, &'a str, &'a str);
+    let mut tests: Vec<Test> = Vec::new();
+    let (r, h) = three_point_bending_curve(bonds, s).map_err(run)?;
+    tests.push(("three_point", serde_json::to_value(r).unwrap_or_default(), h, "tool travel (mm)", "force (N)"));
+    let (r, h) = uniaxial_compression_curve(bonds, s).map_err(run)?;
+    tests.push(("compression", serde_json::to_value(r).unwrap_or_default(), h, "platen travel (mm)", "force (N)"));
+    for (name, loading) in [("cantilever_down", Loading::Down), ("cantilever_up", Loading::Up)] {
+        let (r, h) = in_situ_cantilever(bonds, s, loading, true).map_err(run)?;
+        tests.push((name, serde_json::to_value(r).unwrap_or_default(), h, "tip travel (mm)", "force (N)"));
+    }
+    let (r, h) = plate_deflection(bonds, s).map_err(run)?;
+    let h: Vec<(f64, f64)> = h.into_iter().map(|(t, w)| (t * 1e-3, w)).collect();
+    tests.push(("plate", serde_json::to_value(r).unwrap_or_default(), h, "time (ms)", "deflection under the load (m)"));
+    for (name, numbers, curve, x, y) in tests {
+        let png = dir.join(format!("{name}.png"));
+        let mm: Vec<(f64, f64)> = curve.iter().map(|p| (p.0 * 1e3, p.1)).collect();
+        let title = format!("{name}: {}", serde_json::to_string(&numbers).unwrap_or_default());
+        let title: String = title.chars().take(110).collect();
+        icetank_io::plots::plot_curve(&png, &mm, x, y, &title)?;
+        let json = dir.join(format!("{name}.json"));
+        let text = serde_json::to_string_pretty(
+            &serde_json::json!({"test": name, "result": numbers, "units": "SI: Pa, N, m, s"}),
+        )
+        .map_err(|e| Failure::Run(e.to_string()))?;
+        std::fs::write(&json, text).map_err(|e| Failure::Run(format!("{}: {e}", json.display())))?;
+    }
+    Ok(())
 }
 
 impl Outcome {
@@ -291,7 +379,10 @@ impl Outcome {
         serde_json::json!({
             "flexural_pa": self.bending.strength,
             "compressive_pa": self.compression.map(|c| c.strength),
-            "modulus_pa": self.bending.modulus,
+            "method": self.method.as_str(),
+            "modulus_pa": self.plate.map_or(self.bending.modulus, |p| p.modulus),
+            "bending_modulus_pa": self.bending.modulus,
+            "plate": self.plate,
             "compression_modulus_pa": self.compression.map(|c| c.modulus),
             "bond_normal_strength_pa": self.bonds.normal_strength,
             "bond_shear_strength_pa": self.bonds.shear_strength,
@@ -311,10 +402,20 @@ impl Outcome {
             "virtual tests at R = {:.4} m, {} layers (h = {:.4} m), tool speed {} m/s:",
             self.radius, self.layers, self.thickness, a.speed
         );
+        let flexural = match self.method {
+            icetank_core::calibration::Method::Cantilever => "in-situ cantilever, loaded down",
+            icetank_core::calibration::Method::ThreePoint => "three-point bending",
+        };
         println!(
-            "  three-point bending ({} elements): σ_f = {:.0} Pa, E = {:.3e} Pa",
+            "  {flexural} ({} elements): σ_f = {:.0} Pa, apparent E = {:.3e} Pa",
             self.bending.elements, self.bending.strength, self.bending.modulus
         );
+        if let Some(p) = self.plate {
+            println!(
+                "  plate deflection ({} elements): P = {:.3} N, w = {:.3e} m, E = {:.3e} Pa, l_c = {:.3} m",
+                p.elements, p.load, p.deflection, p.modulus, p.characteristic_length
+            );
+        }
         if let Some(c) = self.compression {
             println!(
                 "  uniaxial compression ({} elements): σ_c = {:.0} Pa, E = {:.3e} Pa",

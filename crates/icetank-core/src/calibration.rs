@@ -1,6 +1,10 @@
-//! Virtual material tests (SPEC §5): three-point bending and uniaxial compression of bonded
-//! HCP specimens at the production resolution, in air, loaded by slow rigid tools. They map
-//! the micro parameters (E_p, σ_b) to what an ice engineer measures (σ_f, σ_c, E).
+//! Virtual material tests (SPEC §5): they map the micro parameters (E_p, σ_b) to what an ice
+//! engineer measures (σ_f, σ_c, E), at the production resolution.
+//!
+//! - In air, loaded by slow rigid tools: three-point bending and uniaxial compression.
+//! - In the tank, as a basin measures its ice (docs/calibration.md): the in-situ cantilever
+//!   beam cut in the floating sheet and broken at its tip in about a second, and the
+//!   plate-deflection test of the intact floating sheet (E and l_c from Hertz's solution).
 
 use crate::bonds::BondParameters;
 use crate::lattice::{add_bonded_sites, hcp_block, thickness_of};
@@ -22,11 +26,51 @@ pub struct Specimen {
     pub speed: Real,
     /// Element density, kg/m³.
     pub density: Real,
+    /// In-situ cantilever: beam length over thickness (the load acts at this distance from the
+    /// root).
+    pub cantilever_ratio: Real,
+    /// In-situ cantilever: the tool moves at the speed that would bring an elastic beam of the
+    /// element modulus to the bond strength at the root in this time, s (the basin's "breaks in
+    /// about a second").
+    pub loading_time: Real,
+    /// Water density of the in-situ tests, kg/m³.
+    pub water_density: Real,
+    /// Which test gives σ_f (and, with a modulus target, which gives E).
+    pub method: Method,
+}
+
+/// How the calibration measures the flexural strength and the modulus.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Method {
+    /// In-situ cantilever (loaded down) for σ_f, plate deflection for E: the basin's tests.
+    Cantilever,
+    /// Three-point bending in air for σ_f and E.
+    ThreePoint,
+}
+
+impl Method {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::Cantilever => "cantilever",
+            Method::ThreePoint => "three-point",
+        }
+    }
 }
 
 impl Specimen {
     pub fn new(radius: Real, layers: u32) -> Self {
-        Specimen { radius, layers, span_ratio: 8.0, width_ratio: 2.0, speed: 0.005, density: 900.0 }
+        Specimen {
+            radius,
+            layers,
+            span_ratio: 8.0,
+            width_ratio: 2.0,
+            speed: 0.005,
+            density: 900.0,
+            cantilever_ratio: 6.0,
+            loading_time: 1.0,
+            water_density: 1035.0,
+            method: Method::ThreePoint,
+        }
     }
 
     pub fn thickness(&self) -> Real {
@@ -64,11 +108,13 @@ fn world_for(bonds: BondParameters) -> World {
 /// stayed below 40 % of its peak while the tool moved a further quarter of its travel at the
 /// peak. (A momentary dip — a bond breaking under the tool, ringing — is not a failure: the
 /// loading to the peak lasts many periods of the specimen, so a quarter of it outlasts them.)
-fn load_until_failure(w: &mut World, axis: Vec3, max_travel: Real) -> Result<Vec<(Real, Real)>, EngineError> {
+pub fn load_until_failure(w: &mut World, axis: Vec3, max_travel: Real) -> Result<Vec<(Real, Real)>, EngineError> {
     let mut history = Vec::new();
     let mut peak: (Real, Real) = (0.0, 0.0);
     let mut low_since: Option<Real> = None;
     let start = w.structures[0].position;
+    // Failures count from the start of the loading (a floating specimen may crack settling).
+    let broken_before = w.broken;
     loop {
         w.run_steps(10)?;
         let travel = (w.structures[0].position - start).dot(axis);
@@ -77,7 +123,7 @@ fn load_until_failure(w: &mut World, axis: Vec3, max_travel: Real) -> Result<Vec
         if f > peak.1 {
             peak = (travel, f);
         }
-        if w.broken > 0 && f < 0.4 * peak.1 {
+        if w.broken > broken_before && f < 0.4 * peak.1 {
             let since = *low_since.get_or_insert(travel);
             if travel - since >= 0.25 * peak.0 {
                 return Ok(history);
@@ -110,6 +156,14 @@ fn elastic_slope(h: &[(Real, Real)], peak: Real) -> Real {
 /// σ_f = 3 F_max S / (2 b h²); E from the slope k of the linear part, E = k S³ / (4 b h³)
 /// (the tool displacement includes the contact compliance, so this E is a lower bound).
 pub fn three_point_bending(bonds: BondParameters, s: &Specimen) -> Result<TestResult, EngineError> {
+    Ok(three_point_bending_curve(bonds, s)?.0)
+}
+
+/// [`three_point_bending`] with its curve (tool travel, m; force, N).
+pub fn three_point_bending_curve(
+    bonds: BondParameters,
+    s: &Specimen,
+) -> Result<(TestResult, Vec<(Real, Real)>), EngineError> {
     let h = s.thickness();
     let span = s.span_ratio * h;
     let b = s.width_ratio * h;
@@ -149,18 +203,27 @@ pub fn three_point_bending(bonds: BondParameters, s: &Specimen) -> Result<TestRe
     let hist = load_until_failure(&mut w, -Vec3::Z, 0.2 * span)?;
     let peak = hist.iter().map(|p| p.1).fold(0.0, Real::max);
     let k = elastic_slope(&hist, peak);
-    Ok(TestResult {
+    let result = TestResult {
         strength: 3.0 * peak * span / (2.0 * b * h * h),
         modulus: k * span.powi(3) / (4.0 * b * h.powi(3)),
         peak_force: peak,
         elements: w.particles.len(),
         steps: w.steps,
-    })
+    };
+    Ok((result, hist))
 }
 
 /// Uniaxial compression of a prism (length 2b along x, width b, thickness h) between rigid
 /// platens, one fixed and one moving at `speed`. σ_c = F_max / (b h); E = k L / (b h).
 pub fn uniaxial_compression(bonds: BondParameters, s: &Specimen) -> Result<TestResult, EngineError> {
+    Ok(uniaxial_compression_curve(bonds, s)?.0)
+}
+
+/// [`uniaxial_compression`] with its curve (platen travel, m; force, N).
+pub fn uniaxial_compression_curve(
+    bonds: BondParameters,
+    s: &Specimen,
+) -> Result<(TestResult, Vec<(Real, Real)>), EngineError> {
     let h = s.thickness();
     let b = s.width_ratio * h;
     let length = 2.0 * b;
@@ -198,13 +261,14 @@ pub fn uniaxial_compression(bonds: BondParameters, s: &Specimen) -> Result<TestR
     let peak = hist.iter().map(|p| p.1).fold(0.0, Real::max);
     let k = elastic_slope(&hist, peak);
     let area = b * h;
-    Ok(TestResult {
+    let result = TestResult {
         strength: peak / area,
         modulus: k * (x_hi - x_lo + 2.0 * s.radius) / area,
         peak_force: peak,
         elements: w.particles.len(),
         steps: w.steps,
-    })
+    };
+    Ok((result, hist))
 }
 
 /// Mass-proportional damping c = 0.05 ω of the specimen's fundamental mode (a bar of length L:
@@ -214,6 +278,221 @@ fn quasi_static_damping(w: &World, length: Real) -> Real {
     let e = w.bond_parameters.modulus;
     let rho = w.particles.masses.first().copied().unwrap_or(1.0) / w.particles.volumes.first().copied().unwrap_or(1.0);
     0.05 * std::f64::consts::PI / length * (e / rho).sqrt()
+}
+
+/// Which way the tool presses the tip of an in-situ cantilever.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Loading {
+    /// From above: the top face of the root in tension.
+    Down,
+    /// From below: the bottom face of the root in tension.
+    Up,
+}
+
+/// A world with gravity and still water of the specimen's density (the in-situ tests).
+fn floating_world(bonds: BondParameters, s: &Specimen) -> World {
+    let mut w = world_for(bonds);
+    w.params.gravity = Vec3::new(0.0, 0.0, -crate::math::GRAVITY);
+    w.water = Some(crate::water::Water { density: s.water_density, ..Default::default() });
+    w
+}
+
+/// Adds the sites of an HCP sheet of `length` × `width` from `origin` (x, y) that `keep`
+/// accepts, floating at its Archimedes draft; returns the bottom of the sheet, m.
+fn floating_sheet(
+    w: &mut World,
+    s: &Specimen,
+    origin: (Real, Real),
+    size: (Real, Real),
+    keep: impl Fn(Vec3) -> bool,
+) -> Real {
+    let h = s.thickness();
+    let bottom = -s.density / s.water_density * h;
+    let offset = Vec3::new(origin.0, origin.1, bottom);
+    let sites: Vec<Vec3> =
+        hcp_block(size.0, size.1, s.radius, s.layers).into_iter().filter(|&p| keep(p + offset)).collect();
+    add_bonded_sites(&mut w.particles, &mut w.bonds, &sites, s.radius, s.layers, s.density, 0.0, offset, 0);
+    bottom
+}
+
+/// A rigid cylinder along y of radius `r` and half-length `half`, centred at `at`.
+fn roller_along_y(r: Real, half: Real) -> crate::structures::mesh::TriMesh {
+    let mut m = shapes::cylinder(2.0 * r, -half, half, 48);
+    for v in m.vertices.iter_mut() {
+        *v = Vec3::new(v.x, v.z, v.y);
+    }
+    crate::structures::mesh::TriMesh::from_indexed(m.vertices, m.triangles).0
+}
+
+/// Lets a floating specimen settle with its tools parked, s.
+const IN_SITU_SETTLE: Real = 0.2;
+
+/// The in-situ cantilever (ITTC practice, docs/calibration.md): a beam of length L =
+/// cantilever_ratio·h and width b = width_ratio·h cut free on three sides in the floating sheet,
+/// its root joined to a floating sheet that is frozen to the tank 3h beyond the root, and a
+/// rigid tool pressing its tip down or up at the speed set by `loading_time`.
+/// σ_f = 6 F_max L / (b h²); E from the tip stiffness k of the linear part, E = 4 k L³/(b h³)
+/// (apparent: the water's restoring force and the root's rotation are in it, as in a basin).
+/// `water: false` runs the same beam in air without gravity (for the elastic check).
+pub fn in_situ_cantilever(
+    bonds: BondParameters,
+    s: &Specimen,
+    loading: Loading,
+    water: bool,
+) -> Result<(TestResult, Vec<(Real, Real)>), EngineError> {
+    // A first run at the speed of the elastic estimate; the lattice is softer and stronger than
+    // that estimate, so the speed is rescaled once to break the beam in `loading_time`.
+    let h = s.thickness();
+    let length = s.cantilever_ratio * h;
+    let w_fail = 2.0 * bonds.normal_strength * length * length / (3.0 * bonds.modulus * h);
+    let mut speed = w_fail / s.loading_time;
+    for _ in 0..3 {
+        let (result, hist) = cantilever_at(bonds, s, loading, water, speed)?;
+        let peak_travel = hist.iter().fold((0.0, 0.0), |best: (Real, Real), p| if p.1 > best.1 { *p } else { best }).0;
+        let took = peak_travel / speed;
+        if (took / s.loading_time - 1.0).abs() <= 0.25 || took <= 0.0 {
+            return Ok((result, hist));
+        }
+        speed *= took / s.loading_time;
+    }
+    cantilever_at(bonds, s, loading, water, speed)
+}
+
+/// One in-situ cantilever test at tool speed `speed`, m/s (its travel is limited to three
+/// `loading_time`s at that speed plus h/2).
+pub fn cantilever_at(
+    bonds: BondParameters,
+    s: &Specimen,
+    loading: Loading,
+    water: bool,
+    speed: Real,
+) -> Result<(TestResult, Vec<(Real, Real)>), EngineError> {
+    let h = s.thickness();
+    let (length, b, root) = (s.cantilever_ratio * h, s.width_ratio * h, 3.0 * h);
+    let mut w = if water { floating_world(bonds, s) } else { world_for(bonds) };
+    let r = s.radius;
+    let half_sheet = 0.5 * b + root;
+    // The beam, with a row of elements beyond x = L for the tool to bear on.
+    let bottom = floating_sheet(&mut w, s, (-root, -half_sheet), (root + length + 2.0 * r, 2.0 * half_sheet), |p| {
+        p.x <= 0.0 || p.y.abs() + r <= 0.5 * b
+    });
+    for i in 0..w.particles.len() {
+        let p = w.particles.positions[i];
+        if p.x < -root + 2.5 * r || p.y.abs() > half_sheet - 2.5 * r {
+            w.particles.kinds[i] = crate::particles::ParticleKind::Clamped;
+        }
+    }
+    let tool_r = 0.25 * h;
+    let (z, dir) = match loading {
+        Loading::Down => (bottom + h + tool_r + 0.1 * r, -Vec3::Z),
+        Loading::Up => (bottom - tool_r - 0.1 * r, Vec3::Z),
+    };
+    let start = if water { IN_SITU_SETTLE } else { 0.0 };
+    let motion = Motion::Tow { velocity: dir * speed, start, ramp: 0.01 };
+    w.structures.push(Structure::new(
+        "tool",
+        roller_along_y(tool_r, 0.6 * b + r),
+        Vec3::new(length, 0.0, z),
+        motion,
+        0.0,
+    ));
+    w.params.dt = 0.2 * w.critical_time_step();
+    if water {
+        w.run_steps((IN_SITU_SETTLE / w.params.dt).ceil() as u64)?;
+    }
+    let hist = load_until_failure(&mut w, dir, 3.0 * speed * s.loading_time + 0.5 * h)?;
+    let peak = hist.iter().map(|p| p.1).fold(0.0, Real::max);
+    let k = elastic_slope(&hist, peak);
+    let result = TestResult {
+        strength: 6.0 * peak * length / (b * h * h),
+        modulus: 4.0 * k * length.powi(3) / (b * h.powi(3)),
+        peak_force: peak,
+        elements: w.particles.len(),
+        steps: w.steps,
+    };
+    Ok((result, hist))
+}
+
+/// Result of a plate-deflection test.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlateResult {
+    /// Load on the sheet, N.
+    pub load: Real,
+    /// Deflection under the load, m.
+    pub deflection: Real,
+    /// Flexural rigidity D = (P / 8w)² / (ρ_w g), N·m.
+    pub rigidity: Real,
+    /// E = 12 (1 − ν²) D / h³, Pa.
+    pub modulus: Real,
+    /// l_c = (D / ρ_w g)^¼, m.
+    pub characteristic_length: Real,
+    pub elements: usize,
+    pub steps: u64,
+}
+
+/// The plate-deflection test: a small vertical load P on a patch (radius 0.1 l_c) at the centre
+/// of a free floating square sheet 6 l_c wide (l_c estimated from the element modulus), ramped
+/// over 0.5 s and held; the deflection w under the load, against the settled sheet, gives the
+/// rigidity through Hertz's solution for a point load on a plate on an elastic foundation,
+/// w = P / (8 √(D k)), k = ρ_w g. P is chosen so that w ≈ h/10. Quasi-static: mass-proportional
+/// damping at the foundation's frequency √(k/(ρ h)) (it changes no equilibrium). Returns the
+/// result and the history (time, deflection).
+pub fn plate_deflection(bonds: BondParameters, s: &Specimen) -> Result<(PlateResult, Vec<(Real, Real)>), EngineError> {
+    let h = s.thickness();
+    let k = s.water_density * crate::math::GRAVITY;
+    let nu = bonds.poisson;
+    let d_estimate = bonds.modulus * h.powi(3) / (12.0 * (1.0 - nu * nu));
+    let lc = (d_estimate / k).powf(0.25);
+    let half = 3.0 * lc;
+    let mut w = floating_world(bonds, s);
+    floating_sheet(&mut w, s, (-half, -half), (2.0 * half, 2.0 * half), |_| true);
+    // The lattice is not centred on the origin: load the patch around the sheet's centre.
+    let n = w.particles.len() as Real;
+    let centre = w.particles.positions.iter().fold(Vec3::ZERO, |a, p| a + *p) / n;
+    let patch_r = (0.1 * lc).max(1.5 * s.radius);
+    let patch: Vec<usize> = (0..w.particles.len())
+        .filter(|&i| {
+            let d = w.particles.positions[i] - centre;
+            (d.x * d.x + d.y * d.y).sqrt() <= patch_r
+        })
+        .collect();
+    let load = 0.1 * h * 8.0 * (d_estimate * k).sqrt();
+    let omega = (k / (s.density * h)).sqrt();
+    w.params.background_damping = 1.4 * omega;
+    w.params.dt = 0.2 * w.critical_time_step();
+    let dt = w.params.dt;
+    let steps = |t: Real| (t / dt).ceil() as u64;
+    w.run_steps(steps(IN_SITU_SETTLE))?;
+    let z0: Vec<Real> = patch.iter().map(|&i| w.particles.positions[i].z).collect();
+    let sag = |w: &World| {
+        patch.iter().zip(&z0).map(|(&i, z)| z - w.particles.positions[i].z).sum::<Real>() / z0.len() as Real
+    };
+    let (ramp, hold) = (0.5, 1.0);
+    let mut history = Vec::new();
+    let t0 = w.time;
+    let chunk = steps(0.01);
+    while w.time - t0 < ramp + hold {
+        let f = load * ((w.time - t0) / ramp).min(1.0);
+        for &i in &patch {
+            w.particles.external_forces[i] = Vec3::new(0.0, 0.0, -f / patch.len() as Real);
+        }
+        w.run_steps(chunk)?;
+        history.push((w.time - t0, sag(&w)));
+    }
+    // The mean over the last fifth of the hold.
+    let tail: Vec<Real> = history.iter().filter(|p| p.0 >= ramp + 0.8 * hold).map(|p| p.1).collect();
+    let deflection = tail.iter().sum::<Real>() / tail.len().max(1) as Real;
+    let rigidity = (load / (8.0 * deflection)).powi(2) / k;
+    let result = PlateResult {
+        load,
+        deflection,
+        rigidity,
+        modulus: 12.0 * (1.0 - nu * nu) * rigidity / h.powi(3),
+        characteristic_length: (rigidity / k).powf(0.25),
+        elements: w.particles.len(),
+        steps: w.steps,
+    };
+    Ok((result, history))
 }
 
 /// What the calibration should reproduce, Pa.
@@ -228,8 +507,18 @@ pub struct Targets {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Iteration {
     pub bonds: BondParameters,
+    /// The flexural test of the method (three-point bending or the in-situ cantilever).
     pub bending: TestResult,
     pub compression: Option<TestResult>,
+    /// The plate-deflection test (cantilever method, when a modulus is asked for).
+    pub plate: Option<PlateResult>,
+}
+
+impl Iteration {
+    /// The modulus the method measures, Pa: the plate test's, else the bending slope's.
+    pub fn modulus(&self) -> Real {
+        self.plate.map_or(self.bending.modulus, |p| p.modulus)
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -237,15 +526,22 @@ pub struct Calibration {
     pub bonds: BondParameters,
     pub bending: TestResult,
     pub compression: Option<TestResult>,
+    pub plate: Option<PlateResult>,
     pub iterations: Vec<Iteration>,
     pub converged: bool,
 }
 
-/// Runs the virtual tests once with the given micro parameters.
-pub fn evaluate(bonds: BondParameters, s: &Specimen, compression: bool) -> Result<Iteration, EngineError> {
-    let bending = three_point_bending(bonds, s)?;
+/// Runs the virtual tests once with the given micro parameters: the method's flexural test,
+/// and the compression and plate tests when asked for (the plate test only with the cantilever
+/// method; three-point bending gives its own modulus).
+pub fn evaluate(bonds: BondParameters, s: &Specimen, compression: bool, plate: bool) -> Result<Iteration, EngineError> {
+    let bending = match s.method {
+        Method::ThreePoint => three_point_bending(bonds, s)?,
+        Method::Cantilever => in_situ_cantilever(bonds, s, Loading::Down, true)?.0,
+    };
     let compression = if compression { Some(uniaxial_compression(bonds, s)?) } else { None };
-    Ok(Iteration { bonds, bending, compression })
+    let plate = if plate && s.method == Method::Cantilever { Some(plate_deflection(bonds, s)?.0) } else { None };
+    Ok(Iteration { bonds, bending, compression, plate })
 }
 
 /// Iterates the bond strengths (and E_p when a modulus is asked for) until the virtual tests
@@ -268,28 +564,29 @@ pub fn calibrate(
     }
     let mut iterations = Vec::new();
     loop {
-        let it = evaluate(bonds, s, t.compressive.is_some())?;
+        let it = evaluate(bonds, s, t.compressive.is_some(), t.modulus.is_some())?;
         iterations.push(it);
         let miss = |got: Real, want: Real| (got / want - 1.0).abs();
         let flexural = t.flexural.map(|f| (it.bending.strength, f));
         let compressive = t.compressive.zip(it.compression).map(|(c, r)| (r.strength, c));
         let mut ok = [flexural, compressive].iter().flatten().all(|&(got, want)| miss(got, want) <= tolerance);
         if let Some(e) = t.modulus {
-            ok &= miss(it.bending.modulus, e) <= tolerance;
+            ok &= miss(it.modulus(), e) <= tolerance;
         }
         if ok || iterations.len() as u32 >= max_iterations {
             return Ok(Calibration {
                 bonds,
                 bending: it.bending,
                 compression: it.compression,
+                plate: it.plate,
                 iterations,
                 converged: ok,
             });
         }
         if let Some(e) = t.modulus
-            && it.bending.modulus > 0.0
+            && it.modulus() > 0.0
         {
-            bonds.modulus *= e / it.bending.modulus;
+            bonds.modulus *= e / it.modulus();
         }
         let ratio = |(got, want): (Real, Real)| want / got.max(1e-9);
         match (flexural, compressive) {
@@ -323,14 +620,14 @@ mod tests {
     }
 
     fn small() -> Specimen {
-        Specimen { span_ratio: 6.0, width_ratio: 1.5, ..Specimen::new(0.008, 3) }
+        Specimen { span_ratio: 6.0, width_ratio: 1.5, method: Method::ThreePoint, ..Specimen::new(0.008, 3) }
     }
 
     #[test]
     fn strengths_scale_linearly_with_bond_strength() {
         let s = small();
-        let a = evaluate(bonds(40e3), &s, true).unwrap();
-        let b = evaluate(bonds(80e3), &s, true).unwrap();
+        let a = evaluate(bonds(40e3), &s, true, false).unwrap();
+        let b = evaluate(bonds(80e3), &s, true, false).unwrap();
         let ratio_f = b.bending.strength / a.bending.strength;
         let ratio_c = b.compression.unwrap().strength / a.compression.unwrap().strength;
         eprintln!(
@@ -364,5 +661,38 @@ mod tests {
         assert!(c.converged && (sigma_c / 40e3 - 1.0).abs() <= 0.03, "σ_c {sigma_c}");
         assert_eq!(c.bonds.normal_strength, c.bonds.shear_strength);
         assert!(c.iterations.len() <= 4);
+    }
+
+    fn soft(strength: Real) -> BondParameters {
+        BondParameters { modulus: 1e6, ..bonds(strength) }
+    }
+
+    #[test]
+    fn the_plate_test_follows_hertz_on_a_stiffer_foundation() {
+        // w = P / (8 √(D k)): the rigidity the test infers must not depend on the water's
+        // density (the foundation stiffness k = ρ_w g), only on the sheet.
+        let s = Specimen { density: 924.0, ..Specimen::new(crate::lattice::radius_for_layers(0.03, 2), 2) };
+        let (light, _) = plate_deflection(soft(1e12), &s).unwrap();
+        let (heavy, _) = plate_deflection(soft(1e12), &Specimen { water_density: 2070.0, ..s }).unwrap();
+        eprintln!("plate: {light:?}\n       {heavy:?}");
+        assert!((heavy.rigidity / light.rigidity - 1.0).abs() < 0.10, "{} vs {}", heavy.rigidity, light.rigidity);
+        // A small load: w ≈ h/10 as designed, and the sheet stays elastic.
+        assert!(light.deflection > 0.02 * 0.03 && light.deflection < 0.3 * 0.03);
+        // l_c follows from D: (D/k)^¼, and the sheet spans 6 estimated l_c.
+        let k = 1035.0 * crate::math::GRAVITY;
+        assert!(((light.rigidity / k).powf(0.25) / light.characteristic_length - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_in_situ_cantilever_strength_does_not_depend_on_the_loading_rate() {
+        // Breaking in 1 s or in 2 s: a quasi-static test, as a basin's beam (σ_f within 5 %).
+        let s = Specimen { density: 924.0, ..Specimen::new(crate::lattice::radius_for_layers(0.037, 2), 2) };
+        let (fast, _) = in_situ_cantilever(bonds(62e3), &s, Loading::Down, true).unwrap();
+        let (slow, _) =
+            in_situ_cantilever(bonds(62e3), &Specimen { loading_time: 2.0, ..s }, Loading::Down, true).unwrap();
+        eprintln!("cantilever σ_f: {:.0} Pa in 1 s, {:.0} Pa in 2 s", fast.strength, slow.strength);
+        assert!((slow.strength / fast.strength - 1.0).abs() < 0.05);
+        // The lattice is much stronger in bending than its bonds (docs/calibration.md).
+        assert!(fast.strength > 62e3);
     }
 }

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 pub const TOLERANCE: f64 = 0.03;
 const MAX_ITERATIONS: u32 = 8;
 /// Changes whenever the virtual tests change what they measure, so old cache entries are not used.
-const METHOD: &str = "calibration-v2";
+const METHOD: &str = "calibration-v3";
 
 /// A calibration as stored in the cache and reported in the run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -78,7 +78,8 @@ fn given(case: &Case) -> BondParameters {
 }
 
 fn specimen(case: &Case, radius: f64, layers: u32) -> Specimen {
-    Specimen { density: case.ice.density, ..Specimen::new(radius, layers) }
+    // Three-point bending (the default method); the in-situ tests use the case's own water.
+    Specimen { density: case.ice.density, water_density: case.tank.water_density, ..Specimen::new(radius, layers) }
 }
 
 fn targets(case: &Case) -> Option<Targets> {
@@ -88,9 +89,14 @@ fn targets(case: &Case) -> Option<Targets> {
 
 fn key(start: &BondParameters, s: &Specimen, t: &Targets) -> String {
     format!(
-        "{METHOD} radius={:?} layers={} span_ratio={:?} width_ratio={:?} speed={:?} density={:?} \
+        "{METHOD} method={} cantilever_ratio={:?} loading_time={:?} water_density={:?} \
+         radius={:?} layers={} span_ratio={:?} width_ratio={:?} speed={:?} density={:?} \
          modulus={:?} poisson={:?} friction={:?} radius_multiplier={:?} damping={:?} \
          start_normal={:?} start_shear={:?} flexural={:?} compressive={:?} tolerance={TOLERANCE:?}",
+        s.method.as_str(),
+        s.cantilever_ratio,
+        s.loading_time,
+        s.water_density,
         s.radius,
         s.layers,
         s.span_ratio,

@@ -463,8 +463,11 @@ pub fn plot_resolution(
     };
     let kpa = |v: f64| v / 1e3;
     let mpa = |v: f64| v / 1e6;
-    let mut strengths: Vec<Series> =
-        vec![("σ_f, three-point bending", RED, points.iter().map(|p| (p.layers as f64, kpa(p.flexural_pa))).collect())];
+    let mut strengths: Vec<Series> = vec![(
+        "σ_f, the method's flexural test",
+        RED,
+        points.iter().map(|p| (p.layers as f64, kpa(p.flexural_pa))).collect(),
+    )];
     let sc: Vec<(f64, f64)> =
         points.iter().filter_map(|p| p.compressive_pa.map(|c| (p.layers as f64, kpa(c)))).collect();
     if !sc.is_empty() {
@@ -473,7 +476,7 @@ pub fn plot_resolution(
     let lines: Vec<(&str, f64)> = measured.iter().map(|&(n, v)| (n, kpa(v))).collect();
     panel(&top, "strength (kPa)", strengths, &lines)?;
     let mut moduli: Vec<Series> = vec![(
-        "E from the bending slope",
+        "E, the method's (bending slope or plate test)",
         RED,
         points.iter().map(|p| (p.layers as f64, mpa(p.bending_modulus_pa))).collect(),
     )];
@@ -484,4 +487,28 @@ pub fn plot_resolution(
     }
     panel(&bottom, "effective modulus (MPa)", moduli, &[])?;
     root.present().map_err(&e)
+}
+
+/// The curve of a virtual material test: `y` against `x`, with its peak marked.
+pub fn plot_curve(path: &Path, points: &[(f64, f64)], x_desc: &str, y_desc: &str, title: &str) -> Result<(), IoError> {
+    fonts();
+    let e = err(path);
+    let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(&e)?;
+    let (x0, x1) = range(points.iter().map(|p| p.0).chain([0.0]));
+    let (y0, y1) = range(points.iter().map(|p| p.1).chain([0.0]));
+    let mut chart = ChartBuilder::on(&root)
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(&e)?;
+    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).label_style(("sans-serif", 16)).draw().map_err(&e)?;
+    chart.draw_series(LineSeries::new(points.iter().copied(), BLUE.stroke_width(2))).map_err(&e)?;
+    if let Some(peak) = points.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1)) {
+        chart.draw_series([Circle::new(peak, 6, RED.filled())]).map_err(&e)?;
+    }
+    root.present().map_err(&e)?;
+    Ok(())
 }
