@@ -132,10 +132,9 @@ pub struct CalibrateArgs {
     /// test with --method cantilever, from the bending slope with three-point; Δt ∝ 1/√E_p).
     #[arg(long)]
     modulus: Option<f64>,
-    /// How σ_f (and E) are measured: `three-point` (three-point bending in air) or
-    /// `cantilever` (in-situ cantilever and plate deflection on the floating sheet, as a basin
-    /// does; experimental: docs/calibration.md).
-    #[arg(long, default_value = "three-point", value_parser = ["cantilever", "three-point"])]
+    /// How σ_f (and E) are measured: `cantilever` (in-situ cantilever and plate deflection on
+    /// the floating sheet, as a basin does) or `three-point` (three-point bending in air).
+    #[arg(long, default_value = "cantilever", value_parser = ["cantilever", "three-point"])]
     method: String,
     /// In-situ tests: the time in which the cantilever should break, s.
     #[arg(long, default_value_t = 1.0)]

@@ -69,7 +69,7 @@ impl Specimen {
             cantilever_ratio: 6.0,
             loading_time: 1.0,
             water_density: 1035.0,
-            method: Method::ThreePoint,
+            method: Method::Cantilever,
         }
     }
 
@@ -135,6 +135,18 @@ pub fn load_until_failure(w: &mut World, axis: Vec3, max_travel: Real) -> Result
             return Ok(history);
         }
     }
+}
+
+/// The force of a (travel, force) history averaged over `window` samples centred on each
+/// sample (fewer at the ends).
+fn moving_average(h: &[(Real, Real)], window: usize) -> Vec<(Real, Real)> {
+    let half = window / 2;
+    (0..h.len())
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(half), (i + half + 1).min(h.len()));
+            (h[i].0, h[a..b].iter().map(|p| p.1).sum::<Real>() / (b - a) as Real)
+        })
+        .collect()
 }
 
 /// Slope of force against displacement between 20 % and 60 % of the peak, N/m.
@@ -401,6 +413,13 @@ pub fn cantilever_at(
         w.run_steps((IN_SITU_SETTLE / w.params.dt).ceil() as u64)?;
     }
     let hist = load_until_failure(&mut w, dir, 3.0 * speed * s.loading_time + 0.5 * h)?;
+    // The tool rattles on the tip once bonds fail (the beam rings, the tip leaves the tool and
+    // is struck again): single samples then peak at several times the beam's load. A load cell
+    // sees the force averaged over its response time; the peak is taken of the force averaged
+    // over 2 % of the loading time.
+    let dt_sample = 10.0 * w.params.dt;
+    let window = ((0.02 * s.loading_time / dt_sample).round() as usize).max(1);
+    let hist = moving_average(&hist, window);
     let peak = hist.iter().map(|p| p.1).fold(0.0, Real::max);
     let k = elastic_slope(&hist, peak);
     let result = TestResult {
@@ -684,15 +703,18 @@ mod tests {
     }
 
     #[test]
-    fn the_in_situ_cantilever_strength_does_not_depend_on_the_loading_rate() {
-        // Breaking in 1 s or in 2 s: a quasi-static test, as a basin's beam (σ_f within 5 %).
-        let s = Specimen { density: 924.0, ..Specimen::new(crate::lattice::radius_for_layers(0.037, 2), 2) };
-        let (fast, _) = in_situ_cantilever(bonds(62e3), &s, Loading::Down, true).unwrap();
-        let (slow, _) =
-            in_situ_cantilever(bonds(62e3), &Specimen { loading_time: 2.0, ..s }, Loading::Down, true).unwrap();
-        eprintln!("cantilever σ_f: {:.0} Pa in 1 s, {:.0} Pa in 2 s", fast.strength, slow.strength);
-        assert!((slow.strength / fast.strength - 1.0).abs() < 0.05);
-        // The lattice is much stronger in bending than its bonds (docs/calibration.md).
-        assert!(fast.strength > 62e3);
+    fn a_cantilever_calibration_hits_its_flexural_target() {
+        let s = Specimen {
+            density: 924.0,
+            method: Method::Cantilever,
+            ..Specimen::new(crate::lattice::radius_for_layers(0.03, 2), 2)
+        };
+        let target = 30e3;
+        let t = Targets { flexural: Some(target), compressive: None, modulus: None };
+        let c = calibrate(bonds(40e3), &s, &t, 0.03, 6).unwrap();
+        let path: Vec<Real> = c.iterations.iter().map(|i| i.bending.strength).collect();
+        eprintln!("cantilever calibration: σ_f {path:?}, σ_b {:.0} Pa", c.bonds.normal_strength);
+        assert!(c.converged, "{path:?}");
+        assert!((c.bending.strength / target - 1.0).abs() <= 0.03);
     }
 }

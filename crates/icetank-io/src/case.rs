@@ -181,6 +181,19 @@ pub struct CalibrationTargets {
     pub flexural_strength: Option<f64>,
     /// σ_c, Pa.
     pub compressive_strength: Option<f64>,
+    /// Which virtual test measures σ_f: "cantilever" (the basin's in-situ cantilever on the
+    /// floating sheet, the default) or "three-point" (bending in air).
+    #[serde(default)]
+    pub method: CalibrationMethod,
+}
+
+/// The virtual flexural test of a calibration (docs/calibration.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CalibrationMethod {
+    ThreePoint,
+    #[default]
+    Cantilever,
 }
 
 fn poisson() -> f64 {

@@ -78,8 +78,19 @@ fn given(case: &Case) -> BondParameters {
 }
 
 fn specimen(case: &Case, radius: f64, layers: u32) -> Specimen {
-    // Three-point bending (the default method); the in-situ tests use the case's own water.
-    Specimen { density: case.ice.density, water_density: case.tank.water_density, ..Specimen::new(radius, layers) }
+    use crate::case::CalibrationMethod;
+    use icetank_core::calibration::Method;
+    let method = match case.ice.material.calibrate.map(|t| t.method).unwrap_or_default() {
+        CalibrationMethod::ThreePoint => Method::ThreePoint,
+        CalibrationMethod::Cantilever => Method::Cantilever,
+    };
+    // The in-situ tests float on the case's own water.
+    Specimen {
+        density: case.ice.density,
+        water_density: case.tank.water_density,
+        method,
+        ..Specimen::new(radius, layers)
+    }
 }
 
 fn targets(case: &Case) -> Option<Targets> {
