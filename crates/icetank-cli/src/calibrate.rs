@@ -356,12 +356,20 @@ fn write_curves(
     }
     let (r, h) = plate_deflection(bonds, s).map_err(run)?;
     let h: Vec<(f64, f64)> = h.into_iter().map(|(t, w)| (t * 1e-3, w)).collect();
-    tests.push(("plate", serde_json::to_value(r).unwrap_or_default(), h, "time (ms)", "deflection under the load (m)"));
+    tests.push(("plate", serde_json::to_value(r).unwrap_or_default(), h, "time (s)", "deflection under the load (m)"));
     for (name, numbers, curve, x, y) in tests {
         let png = dir.join(format!("{name}.png"));
         let mm: Vec<(f64, f64)> = curve.iter().map(|p| (p.0 * 1e3, p.1)).collect();
-        let title = format!("{name}: {}", serde_json::to_string(&numbers).unwrap_or_default());
-        let title: String = title.chars().take(110).collect();
+        let get = |k: &str| numbers.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+        let title = if name == "plate" {
+            format!(
+                "plate deflection: E = {:.2} MPa, l_c = {:.3} m",
+                get("modulus") / 1e6,
+                get("characteristic_length")
+            )
+        } else {
+            format!("{name}: strength {:.1} kPa, apparent E {:.2} MPa", get("strength") / 1e3, get("modulus") / 1e6)
+        };
         icetank_io::plots::plot_curve(&png, &mm, x, y, &title)?;
         let json = dir.join(format!("{name}.json"));
         let text = serde_json::to_string_pretty(

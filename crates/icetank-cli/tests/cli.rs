@@ -655,3 +655,39 @@ fn the_version_names_the_commit_the_backends_and_the_kernel() {
         assert!(text.contains(want), "{text}");
     }
 }
+
+/// `calibrate --curves` writes every virtual test of the material as a curve and its numbers:
+/// the basin's in-situ cantilever (both ways) and plate test, and the tests in air.
+#[test]
+fn calibrate_writes_the_curve_and_numbers_of_every_virtual_test() {
+    let d = tmp("curves");
+    let out = icetank(&[
+        "calibrate",
+        "--thickness",
+        "0.03",
+        "--layers",
+        "1",
+        "--evaluate",
+        "--density",
+        "924",
+        "--threads",
+        "1",
+        "--curves",
+        d.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("in-situ cantilever") && text.contains("plate deflection"), "{text}");
+    for test in ["three_point", "compression", "cantilever_down", "cantilever_up", "plate"] {
+        image::open(d.join(format!("{test}.png"))).unwrap_or_else(|e| panic!("{test}.png: {e}"));
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join(format!("{test}.json"))).unwrap()).unwrap();
+        let key = if test == "plate" { "modulus" } else { "strength" };
+        assert!(v["result"][key].as_f64().unwrap() > 0.0, "{test}: {v}");
+    }
+    // A sheet that would not float is refused before any test runs.
+    let sink = icetank(&["calibrate", "--thickness", "0.03", "--layers", "1", "--evaluate", "--water-density", "900"]);
+    assert_eq!(sink.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&sink.stderr).contains("would not float"));
+    let _ = std::fs::remove_dir_all(d);
+}
