@@ -348,3 +348,38 @@ fn an_element_crushed_to_half_its_radius_leaves_the_ice_and_the_budget_closes() 
     assert!(b.ledger.work > 0.0 && b.ledger.crushing > 0.9 * b.ledger.work);
     assert!(b.residual().abs() < 0.01 * b.ledger.work, "residual {} of {} J", b.residual(), b.ledger.work);
 }
+
+#[test]
+fn a_structure_never_feels_more_than_the_crushing_force_of_an_element_and_crushes_it_away() {
+    use icetank_core::structures::{Motion, Structure, shapes};
+    let (r, sigma, v) = (0.01, 30e3, 0.05);
+    let mut w = world(1e-5, Vec3::ZERO, 62e3, 0.2, 0.3);
+    w.material.crushing_strength = Some(sigma);
+    // A fixed block whose face is the plane x = 0; a free element against it, pressed by a
+    // prescribed one closing at v.
+    let block = shapes::cuboid(Vec3::ZERO, Vec3::new(0.05, 0.05, 0.05));
+    w.structures.push(Structure::new("wall", block, Vec3::new(-0.05, 0.0, 0.0), Motion::Fixed, 0.0));
+    let f = sphere(&mut w, Vec3::new(r, 0.0, 0.0), r, ParticleKind::Free);
+    let p = sphere(&mut w, Vec3::new(3.0 * r, 0.0, 0.0), r, ParticleKind::Prescribed);
+    w.particles.velocities[p] = Vec3::new(-v, 0.0, 0.0);
+    w.params.reorder_every = 0;
+    w.prepare();
+    let (start, ledger) = (w.energy_state(), w.energy);
+    let cap = sigma * std::f64::consts::PI * r * r;
+    let mut crushed_at = None;
+    for step in 0..25_000 {
+        w.step().unwrap();
+        let load = w.structures[0].load.force.length();
+        assert!(load <= cap * (1.0 + 1e-9), "structure load {load} N above σ_cr π R² = {cap} N");
+        if crushed_at.is_none() && w.particles.kinds[f] == ParticleKind::Crushed {
+            crushed_at = Some(step as f64 * w.params.dt);
+        }
+    }
+    // The element's crushed depth (all of the structure contact's, half of the element
+    // contact's) reaches R/2 after the pair has closed by between R/2 and R.
+    let at = crushed_at.expect("crushed away at the structure");
+    assert!(at > 0.5 * r / v * 0.95 && at < r / v * 1.05, "crushed away at {at} s");
+    assert_eq!(w.structures[0].load.contacts, 0, "the structure no longer touches it");
+    let b = icetank_core::energy::EnergyBalance::new(ledger, start, w.energy, w.energy_state());
+    assert!(b.residual().abs() < 0.01 * b.ledger.work, "residual {} of {} J", b.residual(), b.ledger.work);
+}
