@@ -411,6 +411,9 @@ pub fn cantilever_at(
     w.params.dt = 0.2 * w.critical_time_step();
     if water {
         w.run_steps((IN_SITU_SETTLE / w.params.dt).ceil() as u64)?;
+    } else {
+        // In air nothing but the bonds' dashpots calms the beam: as the tests in air do.
+        w.params.background_damping = quasi_static_damping(&w, length);
     }
     let hist = load_until_failure(&mut w, dir, 3.0 * speed * s.loading_time + 0.5 * h)?;
     // The tool rattles on the tip once bonds fail (the beam rings, the tip leaves the tool and
