@@ -399,9 +399,13 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
         ),
         Some(c) => {
             let r = &c.record;
+            let method = match lc.case.ice.material.calibrate.map(|t| t.method).unwrap_or_default() {
+                icetank_io::case::CalibrationMethod::Cantilever => "the in-situ cantilever",
+                icetank_io::case::CalibrationMethod::ThreePoint => "three-point bending in air",
+            };
             println!(
-                "  bond strength σ_b^n = {:.4e} Pa, σ_b^s = {:.4e} Pa, calibrated at {} layers in {} iteration(s) \
-                 ({}: {})",
+                "  bond strength σ_b^n = {:.4e} Pa, σ_b^s = {:.4e} Pa, calibrated by {method} at {} layers in {} \
+                 iteration(s) ({}: {})",
                 r.bond_normal_strength_pa,
                 r.bond_shear_strength_pa,
                 r.layers,
