@@ -194,6 +194,10 @@ pub struct World {
     pub broken: usize,
     /// Elements crushed away since the start, and their mass, kg.
     crushed: (u64, Real),
+    /// (slot, crushed depth) of every crushed contact, the scan of [`World::crush_away`]: kept
+    /// so that the step allocates nothing.
+    #[serde(skip)]
+    crush_scan: Vec<(u32, Real)>,
     /// Work done on the ice and energy taken out of it since the world was built.
     pub energy: EnergyLedger,
     /// What the passes of the current step booked, added to `energy` when the step ends.
@@ -226,6 +230,7 @@ impl World {
             breaks: Vec::new(),
             broken: 0,
             crushed: (0, 0.0),
+            crush_scan: Vec::new(),
             energy: EnergyLedger::default(),
             step_energy: EnergyLedger::default(),
             ready: false,
@@ -1029,7 +1034,8 @@ impl World {
     fn crush_away(&mut self) {
         let p = &self.particles;
         let c = &self.neighbours.contacts;
-        let mut depth: Vec<(u32, Real)> = Vec::new();
+        let mut depth = std::mem::take(&mut self.crush_scan);
+        depth.clear();
         for k in (0..c.len()).filter(|&k| c.crushed[k] > 0.0) {
             let (i, j) = (c.a[k], c.b[k]);
             let (ri, rj) = (p.radii[i as usize], p.radii[j as usize]);
@@ -1043,6 +1049,7 @@ impl World {
             );
         }
         if depth.is_empty() {
+            self.crush_scan = depth;
             return;
         }
         depth.sort_unstable_by_key(|d| d.0);
@@ -1054,6 +1061,7 @@ impl World {
                 gone.push(i);
             }
         }
+        self.crush_scan = depth;
         for i in gone {
             self.crush_element(i);
         }

@@ -317,14 +317,7 @@ pub fn plot_overlay(
     root.fill(&WHITE).map_err(&e)?;
     let (t0, t1) = range(series.iter().flat_map(|s| s.1.iter().copied()));
     let (y0, y1) = range(series.iter().flat_map(|s| s.2.iter().copied()).chain([0.0]));
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 24))
-        .margin(15)
-        .x_label_area_size(50)
-        .y_label_area_size(80)
-        .build_cartesian_2d(t0..t1, y0..y1)
-        .map_err(&e)?;
-    chart.configure_mesh().x_desc("tow time (s)").y_desc(y_desc).label_style(("sans-serif", 16)).draw().map_err(&e)?;
+    let mut chart = time_chart(&root, title, (t0, t1), (y0, y1), y_desc, path)?;
     chart
         .draw_series(std::iter::once(Rectangle::new(
             [(window[0], y0), (window[1], y1)],

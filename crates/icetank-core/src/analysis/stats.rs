@@ -311,6 +311,11 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
+    /// n samples from `from` to `to`, both included.
+    fn ramp(from: Real, to: Real, n: usize) -> impl Iterator<Item = Real> {
+        (0..n).map(move |k| from + (to - from) * k as Real / (n - 1) as Real)
+    }
+
     fn uniform(n: usize, rate: Real) -> Vec<Real> {
         (0..n).map(|i| i as Real / rate).collect()
     }
@@ -380,9 +385,9 @@ mod tests {
         let rate = 1000.0;
         let mut v = Vec::new();
         for _ in 0..10 {
-            v.extend((0..200).map(|k| 6.0 * k as Real / 199.0));
-            v.extend((0..50).map(|k| 6.0 - 2.4 * k as Real / 49.0));
-            v.extend((0..250).map(|k| 3.6 + 6.4 * k as Real / 249.0));
+            v.extend(ramp(0.0, 6.0, 200));
+            v.extend(ramp(6.0, 3.6, 50));
+            v.extend(ramp(3.6, 10.0, 250));
         }
         v.push(0.0);
         let t = uniform(v.len(), rate);
@@ -400,10 +405,10 @@ mod tests {
         let rate = 1000.0;
         let mut v = Vec::new();
         for _ in 0..5 {
-            v.extend((0..300).map(|k| 10.0 * k as Real / 299.0));
-            v.extend((0..10).map(|k| 10.0 - 5.5 * k as Real / 9.0));
-            v.extend((0..10).map(|k| 4.5 + 1.5 * k as Real / 9.0));
-            v.extend((0..10).map(|k| 6.0 - 5.5 * k as Real / 9.0));
+            v.extend(ramp(0.0, 10.0, 300));
+            v.extend(ramp(10.0, 4.5, 10));
+            v.extend(ramp(4.5, 6.0, 10));
+            v.extend(ramp(6.0, 0.5, 10));
         }
         let t = uniform(v.len(), rate);
         let mean = v.iter().sum::<Real>() / v.len() as Real;
