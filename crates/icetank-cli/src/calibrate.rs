@@ -414,8 +414,11 @@ impl Outcome {
             icetank_core::calibration::Method::ThreePoint => "three-point bending",
         };
         println!(
-            "  {flexural} ({} elements): σ_f = {:.0} Pa, apparent E = {:.3e} Pa",
-            self.bending.elements, self.bending.strength, self.bending.modulus
+            "  {flexural} ({} elements, width {:.1} mm): σ_f = {:.0} Pa, apparent E = {:.3e} Pa",
+            self.bending.elements,
+            self.bending.width * 1e3,
+            self.bending.strength,
+            self.bending.modulus
         );
         if let Some(p) = self.plate {
             println!(
@@ -425,8 +428,11 @@ impl Outcome {
         }
         if let Some(c) = self.compression {
             println!(
-                "  uniaxial compression ({} elements): σ_c = {:.0} Pa, E = {:.3e} Pa",
-                c.elements, c.strength, c.modulus
+                "  uniaxial compression ({} elements, width {:.1} mm): σ_c = {:.0} Pa, E = {:.3e} Pa",
+                c.elements,
+                c.width * 1e3,
+                c.strength,
+                c.modulus
             );
         }
         if !a.evaluate {

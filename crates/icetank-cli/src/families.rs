@@ -43,7 +43,7 @@ pub struct SweepArgs {
     quiet: bool,
 }
 
-fn run_one(path: &Path, args: &CaseArgs, out: PathBuf, threads: usize, quiet: bool) -> CliResult<Summary> {
+pub(crate) fn run_one(path: &Path, args: &CaseArgs, out: PathBuf, threads: usize, quiet: bool) -> CliResult<Summary> {
     let (lc, built) = load(path, args)?;
     let pb = progress_bar(quiet);
     let opts = RunOptions {

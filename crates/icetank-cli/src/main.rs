@@ -4,6 +4,7 @@
 mod bench;
 mod calibrate;
 mod families;
+mod validate;
 
 use clap::{Args, Parser, Subcommand};
 use icetank_io::build::{Built, build};
@@ -54,6 +55,8 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Virtual material tests: from micro parameters to flexural and compressive strength.
     Calibrate(calibrate::CalibrateArgs),
+    /// Run a validation suite and compare its loads with measured ones (or Lindqvist).
+    Validate(validate::ValidateArgs),
 }
 
 #[derive(Args, Clone)]
@@ -171,6 +174,7 @@ fn main() -> ExitCode {
         Command::Sweep(a) => families::cmd_sweep(a),
         Command::Bench(a) => bench::cmd_bench(a),
         Command::Calibrate(a) => calibrate::cmd_calibrate(a),
+        Command::Validate(a) => validate::cmd_validate(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -335,7 +339,7 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
 /// steps, the median of five batches of at least 0.2 s each (the first steps cost several
 /// times a steady one; the median keeps one batch slowed by another process from setting the
 /// figure).
-fn steady_step_time(mut w: icetank_core::World) -> CliResult<f64> {
+pub(crate) fn steady_step_time(mut w: icetank_core::World) -> CliResult<f64> {
     let fail = |e: icetank_core::EngineError| Failure::Run(format!("the first steps already fail: {e}"));
     w.prepare();
     w.run_steps(30).map_err(fail)?;

@@ -31,7 +31,8 @@ fn case_files() -> Vec<PathBuf> {
     for dir in ["cases/cssrc", "cases/wass", "cases/examples"] {
         for e in std::fs::read_dir(root().join(dir)).unwrap() {
             let p = e.unwrap().path();
-            if p.extension().is_some_and(|x| x == "toml") {
+            let suite = p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("suite"));
+            if p.extension().is_some_and(|x| x == "toml") && !suite {
                 out.push(p);
             }
         }
@@ -86,6 +87,13 @@ fn every_case_parses_checks_and_steps() {
         assert!(built.info.n_particles > 100 && built.info.n_bonds > built.info.n_particles);
         assert!(built.info.dt_s <= built.info.dt_critical_s);
         built.world.run_steps(5).unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+    // The shipped validation suites name cases that load at every preset they are meant for.
+    for suite in ["cases/cssrc/suite.toml", "cases/wass/suite-level.toml", "cases/wass/suite-broken.toml"] {
+        let s = icetank_io::validation::load_suite(&root().join(suite)).unwrap_or_else(|e| panic!("{suite}: {e}"));
+        for t in &s.tests {
+            icetank_io::case::load_case(&t.case, Some("smoke"), &t.sets).unwrap_or_else(|e| panic!("{suite}: {e}"));
+        }
     }
     let out = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -690,4 +698,102 @@ fn calibrate_writes_the_curve_and_numbers_of_every_virtual_test() {
     assert_eq!(sink.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&sink.stderr).contains("would not float"));
     let _ = std::fs::remove_dir_all(d);
+}
+
+/// `validate` end to end on a suite of two tiny tests and an invented measured file: the
+/// errors are those of the runs' statistics, finished runs are reused, a bad row is refused
+/// with its line.
+#[test]
+fn validate_compares_a_suite_with_a_measured_file_and_reuses_its_runs() {
+    let d = tmp("validate");
+    let case = root().join("cases/cssrc/202.toml");
+    let sets: Vec<String> = TINY[2..].chunks(2).map(|p| format!("{:?}", p[1])).collect();
+    let mut suite = format!(
+        "name = \"tiny\"\nreference = \"measured\"\nvaried = \"structure.speed\"\nset = [{}]\n",
+        sets.join(", ")
+    );
+    for (id, speed) in [("slow", 0.05), ("fast", 0.1)] {
+        suite += &format!(
+            "[[test]]\nid = \"{id}\"\ncase = {:?}\ngroup = \"cylinder\"\nset = [\"structure.speed={speed}\"]\n",
+            case.to_str().unwrap()
+        );
+    }
+    std::fs::write(d.join("suite.toml"), suite).unwrap();
+    // Invented values, not a basin's.
+    std::fs::write(
+        d.join("measured.csv"),
+        "# invented\ntest,statistic,value,unit,source\nslow,mean,20,N,made up\nfast,max,0.05,kN,made up\n",
+    )
+    .unwrap();
+    let args = [
+        "validate",
+        d.join("suite.toml").to_str().unwrap().to_string().leak(),
+        "--preset",
+        "smoke",
+        "--quiet",
+        "--measured",
+        d.join("measured.csv").to_str().unwrap().to_string().leak(),
+        "--out",
+        d.join("out").to_str().unwrap().to_string().leak(),
+    ];
+    let out = icetank(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("out/validation.json")).unwrap()).unwrap();
+    let summary = |id: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(format!("out/{id}/summary.json"))).unwrap()).unwrap()
+    };
+    let rows = v["rows"].as_array().unwrap();
+    let slow = summary("slow")["ice_load_n"]["mean"].as_f64().unwrap();
+    let fast = summary("fast")["ice_load_n"]["max"].as_f64().unwrap();
+    assert_eq!(rows[0]["relative_error"].as_f64().unwrap(), (slow - 20.0) / 20.0);
+    assert_eq!(rows[1]["relative_error"].as_f64().unwrap(), (fast - 50.0) / 50.0);
+    assert_eq!((rows[0]["varied"].as_f64(), rows[1]["statistic"].as_str()), (Some(0.05), Some("max")));
+    let mean_abs = ((slow - 20.0).abs() / 20.0 + (fast - 50.0).abs() / 50.0) / 2.0;
+    assert!((v["mean_abs_error"].as_f64().unwrap() - mean_abs).abs() < 1e-15);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let last = stdout.lines().last().unwrap();
+    assert_eq!(last, format!("2 tests: mean |error| {:.1} % (cylinder {:.1} %)", 100.0 * mean_abs, 100.0 * mean_abs));
+    for f in ["validation.csv", "validation.md"] {
+        assert!(std::fs::read_to_string(d.join("out").join(f)).unwrap().contains("slow"));
+    }
+    image::open(d.join("out/parity.png")).unwrap();
+    image::open(d.join("out/trends.png")).unwrap();
+    // Again: the runs are reused and the table is the same.
+    let csv = std::fs::read_to_string(d.join("out/validation.csv")).unwrap();
+    let again = icetank(&args);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(again.status.success(), "{err}");
+    assert_eq!(err.matches("finished earlier, reused").count(), 2, "{err}");
+    assert_eq!(std::fs::read_to_string(d.join("out/validation.csv")).unwrap(), csv);
+    // The dry run says so.
+    let mut dry = args.to_vec();
+    dry.extend(["--dry-run", "--json"]);
+    let plan: serde_json::Value = serde_json::from_slice(&icetank(&dry).stdout).unwrap();
+    assert!(plan["tests"].as_array().unwrap().iter().all(|t| t["state"] == "finished"), "{plan}");
+    // A bad row is refused with its line, before anything runs.
+    std::fs::write(d.join("measured.csv"), "test,statistic,value,unit\nslow,mean,20,N\nfast,median,3,N\n").unwrap();
+    let bad = icetank(&args);
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("line 3") && err.contains("median"), "{err}");
+    let _ = std::fs::remove_dir_all(d);
+}
+
+/// The Lindqvist reference of a suite is `icetank lindqvist` of the same case.
+#[test]
+fn validate_against_lindqvist_uses_the_lindqvist_of_each_case() {
+    let out = icetank(&["validate", "cases/wass/suite-level.toml", "--preset", "smoke", "--dry-run", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let plan: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let tests = plan["tests"].as_array().unwrap();
+    assert_eq!(tests.len(), 4);
+    for t in tests {
+        let case = t["case"].as_str().unwrap();
+        let l = icetank(&["lindqvist", case, "--preset", "smoke", "--json"]);
+        let l: serde_json::Value = serde_json::from_slice(&l.stdout).unwrap();
+        assert_eq!(t["reference"].as_f64(), l["r_ice_n"].as_f64(), "{case}");
+        assert_eq!(t["varied"].as_f64(), l["inputs"]["thickness"].as_f64(), "{case}");
+        assert!(t["estimated_s"].as_f64().unwrap() > 0.0);
+    }
 }

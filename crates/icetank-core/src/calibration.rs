@@ -87,6 +87,9 @@ pub struct TestResult {
     pub modulus: Real,
     /// Peak tool force, N.
     pub peak_force: Real,
+    /// Width of sheet the specimen stands for ([`effective_width`]), m: the beam and prism
+    /// formulas use it.
+    pub width: Real,
     pub elements: usize,
     pub steps: u64,
 }
@@ -163,10 +166,26 @@ fn elastic_slope(h: &[(Real, Real)], peak: Real) -> Real {
     if sxx > 0.0 { sxy / sxx } else { 0.0 }
 }
 
+/// The width of sheet that a lattice strip along x stands for, m: its elements per unit
+/// length, each standing for the in-plane cell area 2√3 R² of one layer ([`element_volume`]),
+/// over the layers. A strip cut b wide holds only the rows that fit in it (three rows of √3 R
+/// at 2 layers and b = 2h: 43 mm of a nominal 60 mm), and its mass, stiffness and strength are
+/// those of that width. Counted in the half-open window [x0, x0 + 2R m), m = ⌊(x1 − x0)/2R⌋,
+/// where each full row has exactly m sites; the window must lie where every row is full.
+///
+/// [`element_volume`]: crate::lattice::element_volume
+pub fn effective_width(positions: &[Vec3], radius: Real, layers: u32, x0: Real, x1: Real) -> Real {
+    let m = ((x1 - x0) / (2.0 * radius)).floor().max(1.0);
+    let end = x0 + 2.0 * radius * m;
+    let count = positions.iter().filter(|p| p.x >= x0 && p.x < end).count() as Real;
+    count * 3f64.sqrt() * radius / (layers as Real * m)
+}
+
 /// Three-point bending of a beam (span S = span_ratio·h, width b = width_ratio·h) on two
 /// fixed rigid cylinders, loaded at mid-span by a rigid cylinder moving down at `speed`.
 /// σ_f = 3 F_max S / (2 b h²); E from the slope k of the linear part, E = k S³ / (4 b h³)
-/// (the tool displacement includes the contact compliance, so this E is a lower bound).
+/// (the tool displacement includes the contact compliance, so this E is a lower bound); b is
+/// the beam's [`effective_width`].
 pub fn three_point_bending(bonds: BondParameters, s: &Specimen) -> Result<TestResult, EngineError> {
     Ok(three_point_bending_curve(bonds, s)?.0)
 }
@@ -212,6 +231,7 @@ pub fn three_point_bending_curve(
     }
     w.params.dt = 0.2 * w.critical_time_step();
     w.params.background_damping = quasi_static_damping(&w, span);
+    let b = effective_width(&w.particles.positions, s.radius, s.layers, -0.5 * span, 0.5 * span);
     let hist = load_until_failure(&mut w, -Vec3::Z, 0.2 * span)?;
     let peak = hist.iter().map(|p| p.1).fold(0.0, Real::max);
     let k = elastic_slope(&hist, peak);
@@ -219,6 +239,7 @@ pub fn three_point_bending_curve(
         strength: 3.0 * peak * span / (2.0 * b * h * h),
         modulus: k * span.powi(3) / (4.0 * b * h.powi(3)),
         peak_force: peak,
+        width: b,
         elements: w.particles.len(),
         steps: w.steps,
     };
@@ -226,7 +247,8 @@ pub fn three_point_bending_curve(
 }
 
 /// Uniaxial compression of a prism (length 2b along x, width b, thickness h) between rigid
-/// platens, one fixed and one moving at `speed`. σ_c = F_max / (b h); E = k L / (b h).
+/// platens, one fixed and one moving at `speed`. σ_c = F_max / (b h); E = k L / (b h), with b
+/// the prism's [`effective_width`].
 pub fn uniaxial_compression(bonds: BondParameters, s: &Specimen) -> Result<TestResult, EngineError> {
     Ok(uniaxial_compression_curve(bonds, s)?.0)
 }
@@ -269,14 +291,17 @@ pub fn uniaxial_compression_curve(
     ));
     w.params.dt = 0.2 * w.critical_time_step();
     w.params.background_damping = quasi_static_damping(&w, length);
+    let width =
+        effective_width(&w.particles.positions, s.radius, s.layers, x_lo + 2.0 * s.radius, x_hi - 2.0 * s.radius);
     let hist = load_until_failure(&mut w, -Vec3::X, 0.1 * length)?;
     let peak = hist.iter().map(|p| p.1).fold(0.0, Real::max);
     let k = elastic_slope(&hist, peak);
-    let area = b * h;
+    let area = width * h;
     let result = TestResult {
         strength: peak / area,
         modulus: k * (x_hi - x_lo + 2.0 * s.radius) / area,
         peak_force: peak,
+        width,
         elements: w.particles.len(),
         steps: w.steps,
     };
@@ -370,15 +395,9 @@ pub fn in_situ_cantilever(
     cantilever_at(bonds, s, loading, water, speed)
 }
 
-/// One in-situ cantilever test at tool speed `speed`, m/s (its travel is limited to three
-/// `loading_time`s at that speed plus h/2).
-pub fn cantilever_at(
-    bonds: BondParameters,
-    s: &Specimen,
-    loading: Loading,
-    water: bool,
-    speed: Real,
-) -> Result<(TestResult, Vec<(Real, Real)>), EngineError> {
+/// An in-situ cantilever beam ready to load: its world (the root sheet's far edges clamped),
+/// the bottom of the sheet, m, and the beam's [`effective_width`], m.
+fn cantilever_beam(bonds: BondParameters, s: &Specimen, water: bool) -> (World, Real, Real) {
     let h = s.thickness();
     let (length, b, root) = (s.cantilever_ratio * h, s.width_ratio * h, 3.0 * h);
     let mut w = if water { floating_world(bonds, s) } else { world_for(bonds) };
@@ -394,6 +413,23 @@ pub fn cantilever_at(
             w.particles.kinds[i] = crate::particles::ParticleKind::Clamped;
         }
     }
+    let width = effective_width(&w.particles.positions, r, s.layers, r, length);
+    (w, bottom, width)
+}
+
+/// One in-situ cantilever test at tool speed `speed`, m/s (its travel is limited to three
+/// `loading_time`s at that speed plus h/2).
+pub fn cantilever_at(
+    bonds: BondParameters,
+    s: &Specimen,
+    loading: Loading,
+    water: bool,
+    speed: Real,
+) -> Result<(TestResult, Vec<(Real, Real)>), EngineError> {
+    let h = s.thickness();
+    let length = s.cantilever_ratio * h;
+    let (mut w, bottom, b) = cantilever_beam(bonds, s, water);
+    let r = s.radius;
     let tool_r = 0.25 * h;
     let (z, dir) = match loading {
         Loading::Down => (bottom + h + tool_r + 0.1 * r, -Vec3::Z),
@@ -403,7 +439,7 @@ pub fn cantilever_at(
     let motion = Motion::Tow { velocity: dir * speed, start, ramp: 0.01 };
     w.structures.push(Structure::new(
         "tool",
-        roller_along_y(tool_r, 0.6 * b + r),
+        roller_along_y(tool_r, 0.6 * s.width_ratio * h + r),
         Vec3::new(length, 0.0, z),
         motion,
         0.0,
@@ -429,10 +465,39 @@ pub fn cantilever_at(
         strength: 6.0 * peak * length / (b * h * h),
         modulus: 4.0 * k * length.powi(3) / (b * h.powi(3)),
         peak_force: peak,
+        width: b,
         elements: w.particles.len(),
         steps: w.steps,
     };
     Ok((result, hist))
+}
+
+/// The static tip deflection of the in-situ cantilever in air (no gravity, quasi-static
+/// damping) under a tip load `load`, N, spread over the elements within R of x = L; returns
+/// (deflection, m; the beam's [`effective_width`], m). With bonds that do not break, it is the
+/// Euler–Bernoulli check of the beam: w = P L³ / (3 E I), I = b h³ / 12.
+pub fn cantilever_deflection(bonds: BondParameters, s: &Specimen, load: Real) -> Result<(Real, Real), EngineError> {
+    let h = s.thickness();
+    let length = s.cantilever_ratio * h;
+    let (mut w, _, b) = cantilever_beam(bonds, s, false);
+    let tip: Vec<usize> =
+        (0..w.particles.len()).filter(|&i| (w.particles.positions[i].x - length).abs() <= s.radius).collect();
+    let z0: Vec<Real> = tip.iter().map(|&i| w.particles.positions[i].z).collect();
+    for &i in &tip {
+        w.particles.external_forces[i] = Vec3::new(0.0, 0.0, -load / tip.len() as Real);
+    }
+    // Critically damp the beam's first bending mode, ω₁ = 3.52/L² √(E I/(ρ A)) for a
+    // continuum beam of E_p, and run for 5 of its periods. The lattice beam is softer than
+    // that continuum (ω a little lower, overdamped): its slow mode still decays as e^(−ω₁t/2),
+    // to e^(−15) in that time.
+    let rho = s.density;
+    let omega = 3.52 / (length * length) * (bonds.modulus * h * h / (12.0 * rho)).sqrt();
+    w.params.background_damping = 2.0 * omega;
+    w.params.dt = 0.2 * w.critical_time_step();
+    let periods = 5.0 * 2.0 * std::f64::consts::PI / omega;
+    w.run_steps((periods / w.params.dt).ceil() as u64)?;
+    let sag = tip.iter().zip(&z0).map(|(&i, z)| z - w.particles.positions[i].z).sum::<Real>() / tip.len() as Real;
+    Ok((sag, b))
 }
 
 /// Result of a plate-deflection test.
@@ -689,12 +754,21 @@ mod tests {
         BondParameters { modulus: 1e6, ..bonds(strength) }
     }
 
+    /// The 2-layer sheet (h = 0.03 m, E_p = 1 MPa, unbreakable) and its plate test, run once
+    /// for the tests that need it.
+    fn sheet() -> (Specimen, PlateResult) {
+        static PLATE: std::sync::OnceLock<(Specimen, PlateResult)> = std::sync::OnceLock::new();
+        *PLATE.get_or_init(|| {
+            let s = Specimen { density: 924.0, ..Specimen::new(crate::lattice::radius_for_layers(0.03, 2), 2) };
+            (s, plate_deflection(soft(1e12), &s).unwrap().0)
+        })
+    }
+
     #[test]
     fn the_plate_test_follows_hertz_on_a_stiffer_foundation() {
         // w = P / (8 √(D k)): the rigidity the test infers must not depend on the water's
         // density (the foundation stiffness k = ρ_w g), only on the sheet.
-        let s = Specimen { density: 924.0, ..Specimen::new(crate::lattice::radius_for_layers(0.03, 2), 2) };
-        let (light, _) = plate_deflection(soft(1e12), &s).unwrap();
+        let (s, light) = sheet();
         let (heavy, _) = plate_deflection(soft(1e12), &Specimen { water_density: 2070.0, ..s }).unwrap();
         eprintln!("plate: {light:?}\n       {heavy:?}");
         assert!((heavy.rigidity / light.rigidity - 1.0).abs() < 0.10, "{} vs {}", heavy.rigidity, light.rigidity);
@@ -703,6 +777,50 @@ mod tests {
         // l_c follows from D: (D/k)^¼, and the sheet spans 6 estimated l_c.
         let k = 1035.0 * crate::math::GRAVITY;
         assert!(((light.rigidity / k).powf(0.25) / light.characteristic_length - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_unbreakable_cantilever_bends_as_euler_bernoulli_with_the_plate_tests_modulus() {
+        // Two independent tests of one sheet: the plate on its water foundation gives E, and a
+        // long cantilever in air must then deflect as w = P L³ / (3 E I), I = b h³/12, with b
+        // the width its lattice rows stand for.
+        let h: Real = 0.03;
+        let (s, plate) = sheet();
+        let euler_bernoulli =
+            |load: Real, length: Real, b: Real| load * length.powi(3) / (3.0 * plate.modulus * b * h.powi(3) / 12.0);
+        let mut misses = Vec::new();
+        for ratio in [12.0, 20.0] {
+            let beam = Specimen { cantilever_ratio: ratio, ..s };
+            let length = ratio * h;
+            // A load for a deflection of about h/10.
+            let load = 0.1 * h * 3.0 * plate.modulus * (2.0 * h) * h.powi(3) / 12.0 / length.powi(3);
+            let (w, b) = cantilever_deflection(soft(1e12), &beam, load).unwrap();
+            let theory = euler_bernoulli(load, length, b);
+            eprintln!(
+                "L/h {ratio}: w {w:.5} m, Euler–Bernoulli {theory:.5} m (E {:.3} MPa, b {b:.4} m)",
+                plate.modulus / 1e6
+            );
+            misses.push(w / theory - 1.0);
+        }
+        // Shear and the root's rotation add compliance that fades as the beam gets longer
+        // (Timoshenko): the long beam is the Euler–Bernoulli one.
+        assert!(misses[1].abs() < misses[0].abs(), "{misses:?}");
+        assert!(misses[1].abs() < 0.10, "L/h 20: {:+.1} %", 100.0 * misses[1]);
+    }
+
+    #[test]
+    fn the_effective_width_counts_the_rows_a_strip_holds() {
+        // A strip b = 2h wide at 2 layers: the rows of the bottom layer sit at
+        // y = R (1 + √3 j), those of the second at R (1 + 1/√3 + √3 j), and those with
+        // y + R ≤ 2h = 7.27 R fit: 4 and 3 rows, 3.5 √3 R = 50 mm of sheet, not 60 mm.
+        let r = crate::lattice::radius_for_layers(0.03, 2);
+        let sites = hcp_block(1.0, 0.06, r, 2);
+        let b = effective_width(&sites, r, 2, 0.1, 0.9);
+        assert!((b / (3.5 * 3f64.sqrt() * r) - 1.0).abs() < 1e-12, "{b}");
+        // A wide sheet stands for its full width, to within a row.
+        let wide = hcp_block(1.0, 0.5, r, 2);
+        let b = effective_width(&wide, r, 2, 0.1, 0.9);
+        assert!((b - 0.5).abs() < 3f64.sqrt() * r, "{b}");
     }
 
     #[test]

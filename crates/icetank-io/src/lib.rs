@@ -15,5 +15,6 @@ pub mod plots;
 pub mod recorders;
 pub mod report;
 pub mod runner;
+pub mod validation;
 
 pub use error::{CaseError, IoError};

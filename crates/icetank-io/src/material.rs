@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 pub const TOLERANCE: f64 = 0.03;
 const MAX_ITERATIONS: u32 = 8;
 /// Changes whenever the virtual tests change what they measure, so old cache entries are not used.
-const METHOD: &str = "calibration-v3";
+const METHOD: &str = "calibration-v4";
 
 /// A calibration as stored in the cache and reported in the run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -505,3 +505,199 @@ pub fn plot_curve(path: &Path, points: &[(f64, f64)], x_desc: &str, y_desc: &str
     root.present().map_err(&e)?;
     Ok(())
 }
+
+/// Colours of a comparison's groups, in order (none of them black or grey, which the guide
+/// lines use).
+pub const GROUP_COLOURS: [RGBColor; 6] = [
+    RGBColor(214, 39, 40),
+    RGBColor(31, 119, 180),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+/// Draws the markers of group `g` (circle, triangle, square, diamond, then again; filled or
+/// hollow, in the group's colour), with a legend entry when `label` is given.
+fn draw_markers<'a, 'b: 'a>(
+    chart: &mut Chart2d<'a, 'b>,
+    g: usize,
+    at: Vec<(f64, f64)>,
+    filled: bool,
+    label: Option<String>,
+    path: &Path,
+) -> Result<(), IoError> {
+    let c = GROUP_COLOURS[g % GROUP_COLOURS.len()];
+    let style = if filled { c.filled() } else { c.stroke_width(2) };
+    // One arm per element type: plotters draws a series of one concrete element.
+    // The element is written once and instantiated for data and for legend coordinates.
+    macro_rules! draw {
+        ($p:ident => $make:expr) => {{
+            let anno = chart.draw_series(at.iter().map(|&$p| $make)).map_err(err(path))?;
+            if let Some(l) = label {
+                anno.label(l).legend(move |(x, y)| {
+                    let $p = (x + 10, y);
+                    $make
+                });
+            }
+        }};
+    }
+    match (g / GROUP_COLOURS.len() + g) % 4 {
+        0 => draw!(p => Circle::new(p, 6, style)),
+        1 => draw!(p => TriangleMarker::new(p, 8, style)),
+        2 => draw!(p => EmptyElement::at(p) + Rectangle::new([(-6, -6), (6, 6)], style)),
+        _ => draw!(p => EmptyElement::at(p) + Polygon::new(vec![(0, -8), (8, 0), (0, 8), (-8, 0)], style)),
+    }
+    Ok(())
+}
+
+/// One test in a comparison plot.
+#[derive(Clone, Copy, Debug)]
+pub struct ComparedPoint {
+    /// Index into the groups.
+    pub group: usize,
+    /// The suite's varied value (trends).
+    pub x: f64,
+    pub reference: Option<f64>,
+    pub simulated: f64,
+    pub ci95: Option<[f64; 2]>,
+}
+
+/// Simulated against reference: the 1:1 line, ±10 % (dashed) and ±20 % (dotted), one marker
+/// and colour per group, error bars from the 95 % intervals. Tests without a reference are
+/// left out.
+pub fn plot_parity(
+    path: &Path,
+    groups: &[String],
+    points: &[ComparedPoint],
+    axis: &str,
+    title: &str,
+) -> Result<(), IoError> {
+    fonts();
+    let e = err(path);
+    let root = BitMapBackend::new(path, (900, 900)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let with_ref: Vec<(ComparedPoint, f64)> = points.iter().filter_map(|p| p.reference.map(|r| (*p, r))).collect();
+    let top = with_ref
+        .iter()
+        .flat_map(|(p, r)| [*r, p.simulated, p.ci95.map_or(0.0, |c| c[1])])
+        .filter(|v| v.is_finite())
+        .fold(0.0, f64::max)
+        .max(1e-9)
+        * 1.15;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(20)
+        .x_label_area_size(55)
+        .y_label_area_size(85)
+        .build_cartesian_2d(0.0..top, 0.0..top)
+        .map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_desc(format!("reference {axis}"))
+        .y_desc(format!("icetank {axis}"))
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(&e)?;
+    let line = |f: f64| vec![(0.0, 0.0), (top, f * top)];
+    chart
+        .draw_series(LineSeries::new(line(1.0), BLACK.stroke_width(2)))
+        .map_err(&e)?
+        .label("1:1")
+        .legend(legend_line(BLACK));
+    let grey = RGBColor(110, 110, 110);
+    for (k, f) in [0.9, 1.1].into_iter().enumerate() {
+        let s = chart.draw_series(DashedLineSeries::new(line(f), 8, 5, grey.stroke_width(1))).map_err(&e)?;
+        if k == 0 {
+            s.label("±10 %").legend(legend_line(grey));
+        }
+    }
+    let light = RGBColor(170, 170, 170);
+    for (k, f) in [0.8, 1.2].into_iter().enumerate() {
+        let s = chart
+            .draw_series(DottedLineSeries::new(line(f), 0, 4, move |c| Circle::new(c, 1, light.filled())))
+            .map_err(&e)?;
+        if k == 0 {
+            s.label("±20 %").legend(legend_line(light));
+        }
+    }
+    for (g, name) in groups.iter().enumerate() {
+        let members: Vec<&(ComparedPoint, f64)> = with_ref.iter().filter(|(p, _)| p.group == g).collect();
+        if members.is_empty() {
+            continue;
+        }
+        let c = GROUP_COLOURS[g % GROUP_COLOURS.len()];
+        chart
+            .draw_series(members.iter().filter_map(|(p, r)| {
+                p.ci95.map(|ci| ErrorBar::new_vertical(*r, ci[0], p.simulated, ci[1], c.stroke_width(2), 10))
+            }))
+            .map_err(&e)?;
+        draw_markers(
+            &mut chart,
+            g,
+            members.iter().map(|(p, r)| (*r, p.simulated)).collect(),
+            true,
+            Some(name.clone()),
+            path,
+        )?;
+    }
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, path)?;
+    root.present().map_err(&e)
+}
+
+/// The statistic against the suite's varied parameter: per group, icetank as a solid line with
+/// filled markers and 95 % error bars, the reference as a dashed line with hollow markers.
+pub fn plot_trends(
+    path: &Path,
+    groups: &[String],
+    points: &[ComparedPoint],
+    x_desc: &str,
+    y_desc: &str,
+    title: &str,
+) -> Result<(), IoError> {
+    fonts();
+    let e = err(path);
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let (x0, x1) = range(points.iter().map(|p| p.x));
+    let (y0, y1) = range(
+        points
+            .iter()
+            .flat_map(|p| [Some(p.simulated), p.reference, p.ci95.map(|c| c[0]), p.ci95.map(|c| c[1])])
+            .flatten()
+            .chain([0.0]),
+    );
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(50)
+        .y_label_area_size(85)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(&e)?;
+    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).label_style(("sans-serif", 16)).draw().map_err(&e)?;
+    for (g, name) in groups.iter().enumerate() {
+        let mut members: Vec<&ComparedPoint> = points.iter().filter(|p| p.group == g && p.x.is_finite()).collect();
+        if members.is_empty() {
+            continue;
+        }
+        members.sort_by(|a, b| a.x.total_cmp(&b.x));
+        let c = GROUP_COLOURS[g % GROUP_COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(members.iter().map(|p| (p.x, p.simulated)), c.stroke_width(2)))
+            .map_err(&e)?;
+        chart
+            .draw_series(members.iter().filter_map(|p| {
+                p.ci95.map(|ci| ErrorBar::new_vertical(p.x, ci[0], p.simulated, ci[1], c.stroke_width(1), 8))
+            }))
+            .map_err(&e)?;
+        let sims = members.iter().map(|p| (p.x, p.simulated)).collect();
+        draw_markers(&mut chart, g, sims, true, Some(format!("{name}: icetank")), path)?;
+        let refs: Vec<(f64, f64)> = members.iter().filter_map(|p| p.reference.map(|r| (p.x, r))).collect();
+        if !refs.is_empty() {
+            chart.draw_series(DashedLineSeries::new(refs.clone(), 8, 5, c.stroke_width(2))).map_err(&e)?;
+            draw_markers(&mut chart, g, refs, false, Some(format!("{name}: reference")), path)?;
+        }
+    }
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, path)?;
+    root.present().map_err(&e)
+}
