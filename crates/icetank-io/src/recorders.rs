@@ -303,16 +303,24 @@ impl FrameRecorder {
     }
 }
 
+/// zlib level of the frames: 6, zlib's default (level 9 saves about 1 % more for twice the
+/// time on frames of f64 positions and velocities).
+const FRAME_COMPRESSION_LEVEL: u32 = 6;
+
+/// Writes one piece as a binary VTU frame, its arrays zlib-compressed (`vtkZLibDataCompressor`,
+/// which ParaView and VTK read).
 fn export(path: &Path, piece: vtkio::model::UnstructuredGridPiece) -> Result<(), IoError> {
     use vtkio::model::*;
     let vtk = Vtk {
-        version: Version::new((1, 0)),
+        version: Version::new_xml(1, 0),
         title: String::new(),
         byte_order: ByteOrder::LittleEndian,
         file_path: None,
         data: DataSet::inline(piece),
     };
-    vtk.export(path).map_err(|e| IoError::Other(format!("{}: cannot write the frame: {e:?}", path.display())))
+    let cannot = |e: &dyn std::fmt::Debug| IoError::Other(format!("{}: cannot write the frame: {e:?}", path.display()));
+    let xml = vtk.try_into_xml_format(vtkio::xml::Compressor::ZLib, FRAME_COMPRESSION_LEVEL).map_err(|e| cannot(&e))?;
+    xml.export(path).map_err(|e| cannot(&e))
 }
 
 pub fn write_particles_vtu(path: &Path, world: &World) -> Result<(), IoError> {
@@ -382,4 +390,46 @@ pub fn write_structure_vtu(path: &Path, world: &World) -> Result<(), IoError> {
         },
     };
     export(path, piece)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn compressed_frames_read_back_equal_and_smaller() {
+        let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../cases/cssrc/202.toml");
+        let sets = ["ice.length=0.4".to_string(), "ice.width=0.4".to_string()];
+        let lc = crate::case::load_case(&case, Some("smoke"), &sets).unwrap();
+        let mut built = crate::build::build(&lc, false).unwrap();
+        built.world.run_steps(20).unwrap();
+        let w = &built.world;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("particles.vtu");
+        write_particles_vtu(&path, w).unwrap();
+        let text = std::fs::read(&path).unwrap();
+        let head = String::from_utf8_lossy(&text[..text.len().min(400)]).to_string();
+        assert!(head.contains("vtkZLibDataCompressor"), "{head}");
+        // Uncompressed, the arrays alone are 60 bytes per element (positions, radius and
+        // velocity in f64, three i32), and 80 in base64.
+        let n = w.particles.len();
+        assert!((text.len() as f64) < 60.0 * n as f64, "{} bytes for {n} elements", text.len());
+        let vtk = vtkio::Vtk::import(&path).unwrap();
+        let vtkio::model::DataSet::UnstructuredGrid { pieces, .. } = vtk.data else { panic!("not a grid") };
+        let piece = pieces[0].load_piece_data(None).unwrap();
+        let points: Vec<f64> = piece.points.cast_into().unwrap();
+        let want: Vec<f64> = w.particles.positions.iter().flat_map(|p| p.to_array()).collect();
+        assert_eq!(points, want, "positions read back bit for bit");
+        let velocity = piece
+            .data
+            .point
+            .iter()
+            .find_map(|a| match a {
+                vtkio::model::Attribute::DataArray(d) if d.name == "velocity" => d.data.clone().cast_into::<f64>(),
+                _ => None,
+            })
+            .unwrap();
+        let want: Vec<f64> = w.particles.velocities.iter().flat_map(|v| v.to_array()).collect();
+        assert_eq!(velocity, want);
+    }
 }
