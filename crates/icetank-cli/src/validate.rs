@@ -223,7 +223,15 @@ fn axis_label(rows: &[Row]) -> String {
             Component::Ice => format!("{} ice load −F_x ({unit})", s.describe()),
             c => format!("{} of {} ({unit})", s.describe(), c.as_str()),
         },
-        _ => format!("statistic as the reference gives it ({unit})"),
+        _ => {
+            let mut names: Vec<&str> = Vec::new();
+            for r in rows {
+                if !names.contains(&r.statistic.describe()) {
+                    names.push(r.statistic.describe());
+                }
+            }
+            format!("{} ({unit}, as each reference gives it)", names.join(" / "))
+        }
     }
 }
 

@@ -599,7 +599,8 @@ pub fn plot_parity(
         .label_style(("sans-serif", 16))
         .draw()
         .map_err(&e)?;
-    let line = |f: f64| vec![(0.0, 0.0), (top, f * top)];
+    // Each guide ends where it leaves the square (a line past the edge is not drawn at all).
+    let line = |f: f64| vec![(0.0, 0.0), (top / f.max(1.0), f * top / f.max(1.0))];
     chart
         .draw_series(LineSeries::new(line(1.0), BLACK.stroke_width(2)))
         .map_err(&e)?
