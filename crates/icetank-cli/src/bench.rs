@@ -82,7 +82,7 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
             "ns_per_bond_step": tm.bonds.as_secs_f64() * 1e9 / (a.steps as f64 * w.bonds.len() as f64),
             "phases": ph,
         });
-        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| Failure::Run(e.to_string()))?);
+        crate::output::json(&v)?;
         return Ok(());
     }
     println!("standard problem: {n} elements ({nx} × {ny} cells × 10), {} bonds, {threads} thread(s)", w.bonds.len());

@@ -88,7 +88,7 @@ pub fn cmd_lindqvist(a: LindqvistArgs) -> CliResult<()> {
             "r_c_n": r.r_c_n, "r_b_n": r.r_b_n, "r_ice_n": r.r_ice_n, "psi_deg": r.psi_deg,
             "inputs": inputs, "modulus_source": source,
         });
-        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| Failure::Run(e.to_string()))?);
+        crate::output::json(&v)?;
     } else {
         println!(
             "Lindqvist (1989): h = {} m, σ_f = {} Pa, E = {} Pa ({source}), B = {} m, φ = {}°, α = {}°, μ = {}, v = {} m/s",
@@ -239,7 +239,7 @@ pub fn cmd_calibrate(a: CalibrateArgs) -> CliResult<()> {
         let radius = a.radius.unwrap_or_else(|| icetank_core::lattice::radius_for_layers(a.thickness, layers[0]));
         let r = run_tests(&a, radius, layers[0])?;
         if a.json {
-            println!("{}", serde_json::to_string_pretty(&r.json()).map_err(|e| Failure::Run(e.to_string()))?);
+            crate::output::json(&r.json())?;
         } else {
             r.print(&a);
         }
@@ -502,7 +502,7 @@ fn study(a: &CalibrateArgs, layers: &[u32]) -> CliResult<()> {
     }
     if a.json {
         let v: Vec<serde_json::Value> = rows.iter().map(Outcome::json).collect();
-        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| Failure::Run(e.to_string()))?);
+        crate::output::json(&v)?;
     } else {
         println!(
             "| layers | R (mm) | elements (bending) | σ_b^n (kPa) | σ_b^s (kPa) | σ_f (kPa) | σ_c (kPa) | E bending (MPa) | E compression (MPa) | wall |"

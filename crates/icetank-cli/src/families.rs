@@ -8,8 +8,6 @@ use icetank_io::report::{lindqvist_for_case, read_loads};
 use icetank_io::runner::{Previous, RunOptions, RunOutcome, Summary, previous_run, resume_case, run_case};
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 #[derive(Args)]
 pub struct RepeatArgs {
@@ -50,7 +48,7 @@ pub(crate) fn run_one(path: &Path, args: &CaseArgs, out: PathBuf, threads: usize
         out: out.clone(),
         threads,
         checkpoint: None,
-        interrupt: Arc::new(AtomicBool::new(false)),
+        interrupt: crate::interrupt_flag(),
         stop_after_steps: None,
     };
     // A family that was stopped goes on: finished members are reused, stopped ones resumed.
@@ -163,7 +161,7 @@ pub fn cmd_repeat(a: RepeatArgs) -> CliResult<()> {
         window[1],
         human_duration(started.elapsed().as_secs_f64())
     );
-    println!("{}", out.display());
+    crate::output::run_dir(&out);
     Ok(())
 }
 
@@ -235,7 +233,7 @@ pub fn cmd_sweep(a: SweepArgs) -> CliResult<()> {
         )?;
     }
     println!("{} runs in {}", values.len(), human_duration(started.elapsed().as_secs_f64()));
-    println!("{}", out.display());
+    crate::output::run_dir(&out);
     Ok(())
 }
 

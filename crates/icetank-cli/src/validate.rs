@@ -181,7 +181,7 @@ pub fn cmd_validate(a: ValidateArgs) -> CliResult<()> {
     for w in &v.warnings {
         eprintln!("warning: {w}");
     }
-    println!("{}", out.display());
+    crate::output::run_dir(&out);
     eprintln!("{} tests in {}", v.rows.len(), human_duration(started.elapsed().as_secs_f64()));
     println!("{}", v.summary_line());
     Ok(())
@@ -288,7 +288,7 @@ fn dry_run(suite: &Suite, planned: &[Planned], reference: &str, json: bool) -> C
             })).collect::<Vec<_>>(),
             "estimated_s": total,
         });
-        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| Failure::Run(e.to_string()))?);
+        crate::output::json(&v)?;
         return Ok(());
     }
     println!("suite {} ({} tests), reference: {reference}", suite.name, planned.len());

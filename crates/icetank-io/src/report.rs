@@ -78,20 +78,67 @@ impl EnergyHistory {
 
 /// Reads energy.csv.
 pub fn read_energy(path: &Path) -> Result<EnergyHistory, IoError> {
+    let table = read_table(path)?;
+    let mut columns = Vec::new();
+    for (name, c) in table.names.iter().zip(table.columns) {
+        match c {
+            Column::Numbers(v) => columns.push(v),
+            Column::Integers(v) => columns.push(v.into_iter().map(|i| i as f64).collect()),
+            Column::Text(_) => {
+                return Err(IoError::Other(format!("{}: column {name} is not a number", path.display())));
+            }
+        }
+    }
+    Ok(EnergyHistory { names: table.names, columns })
+}
+
+/// One column of a CSV output, typed by what every row holds.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Column {
+    /// Whole numbers in every row (element ids, counts).
+    Integers(Vec<i64>),
+    /// Numbers; an empty field (a value that does not apply) is NaN.
+    Numbers(Vec<f64>),
+    /// Anything else (a bond's failure mode).
+    Text(Vec<String>),
+}
+
+/// A CSV output as columns, in the order of its header.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Table {
+    pub names: Vec<String>,
+    pub columns: Vec<Column>,
+}
+
+/// Reads any CSV file icetank writes (loads.csv, energy.csv, bond_breaks.csv, sweep.csv, …)
+/// into typed columns: what the Python package hands out as arrays.
+pub fn read_table(path: &Path) -> Result<Table, IoError> {
     let mut r = csv::Reader::from_path(path).map_err(|e| IoError::Other(format!("{}: {e}", path.display())))?;
     let names: Vec<String> =
         r.headers().map_err(|e| IoError::Other(format!("{}: {e}", path.display())))?.iter().map(String::from).collect();
-    let mut columns = vec![Vec::new(); names.len()];
+    let mut fields: Vec<Vec<String>> = vec![Vec::new(); names.len()];
     for (row, rec) in r.records().enumerate() {
         let rec = rec.map_err(|e| IoError::Other(format!("{}: row {}: {e}", path.display(), row + 2)))?;
-        for (k, field) in rec.iter().enumerate().take(names.len()) {
-            let v = field.trim().parse::<f64>().map_err(|_| {
-                IoError::Other(format!("{}: row {}: `{field}` is not a number", path.display(), row + 2))
-            })?;
-            columns[k].push(v);
+        for (k, column) in fields.iter_mut().enumerate() {
+            column.push(rec.get(k).unwrap_or("").trim().to_string());
         }
     }
-    Ok(EnergyHistory { names, columns })
+    let columns = fields
+        .into_iter()
+        .map(|f| {
+            if let Ok(v) = f.iter().map(|x| x.parse::<i64>()).collect::<Result<Vec<_>, _>>()
+                && !v.is_empty()
+            {
+                return Column::Integers(v);
+            }
+            let number = |x: &String| if x.is_empty() { Ok(f64::NAN) } else { x.parse::<f64>() };
+            match f.iter().map(number).collect::<Result<Vec<_>, _>>() {
+                Ok(v) => Column::Numbers(v),
+                Err(_) => Column::Text(f),
+            }
+        })
+        .collect();
+    Ok(Table { names, columns })
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -345,6 +392,21 @@ pub fn full_scale_inputs(c: &crate::case::Case) -> Option<Vec<ScaledInput>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_csv_reads_back_as_typed_columns_in_header_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("bond_breaks.csv");
+        std::fs::write(&p, "time_s,element_a,mode,lindqvist_n\n0.5,12,tension,\n1.25,7,shear,3.5\n").unwrap();
+        let t = read_table(&p).unwrap();
+        assert_eq!(t.names, ["time_s", "element_a", "mode", "lindqvist_n"]);
+        assert_eq!(t.columns[0], Column::Numbers(vec![0.5, 1.25]));
+        assert_eq!(t.columns[1], Column::Integers(vec![12, 7]));
+        assert_eq!(t.columns[2], Column::Text(vec!["tension".into(), "shear".into()]));
+        let Column::Numbers(l) = &t.columns[3] else { panic!("{:?}", t.columns[3]) };
+        assert!(l[0].is_nan() && l[1] == 3.5, "an empty field is NaN: {l:?}");
+        assert!(read_energy(&p).is_err(), "a text column is not an energy");
+    }
 
     /// A history that is flat zero until contact at 1.05 s, then loaded.
     fn flat_then_loaded(with_contacts: bool) -> LoadHistory {

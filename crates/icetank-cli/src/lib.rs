@@ -1,0 +1,641 @@
+//! `icetank`: the numerical ice tank on the command line. Thin: parsing, progress, exit codes.
+//! Exit codes: 0 done, 1 the run failed, 2 bad input.
+//!
+//! The commands live in this library so that the Python package drives exactly the same code:
+//! [`main`] is the command line, [`capture`] runs one command and hands back what it would
+//! print as its result (the `--json` object, the run directory).
+
+mod bench;
+mod calibrate;
+mod families;
+pub mod output;
+mod validate;
+
+use clap::{Args, Parser, Subcommand};
+use icetank_io::build::{Built, build};
+use icetank_io::case::{LoadedCase, load_case};
+use icetank_io::checkpoint::Interval;
+use icetank_io::runner::{Progress, RunError, RunOptions, RunOutcome, resume_case, run_case};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+#[derive(Parser)]
+#[command(
+    name = "icetank",
+    version,
+    long_version = LONG_VERSION,
+    about = "A numerical ice tank: bonded-sphere DEM of model ice against towed structures"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// `icetank --version`: the version, the commit, the backends compiled in and the CPU kernel.
+pub const LONG_VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    "\ncommit: ",
+    env!("ICETANK_GIT_COMMIT"),
+    "\nbackends: cpu\nCPU kernel: scalar f64 (rayon threads)"
+);
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a case and write its run directory.
+    Run(RunArgs),
+    /// Validate a case and print what would run.
+    Check(CheckArgs),
+    /// Recompute the load statistics of a run directory (or of any loads.csv).
+    Stats(StatsArgs),
+    /// Lindqvist's ice resistance, from a case or from flags.
+    Lindqvist(calibrate::LindqvistArgs),
+    /// Run a case with N seeds and compare.
+    Repeat(families::RepeatArgs),
+    /// Run a case over values of one key and compare.
+    Sweep(families::SweepArgs),
+    /// Throughput of the standard bonded problem.
+    Bench(bench::BenchArgs),
+    /// Virtual material tests: from micro parameters to flexural and compressive strength.
+    Calibrate(calibrate::CalibrateArgs),
+    /// Run a validation suite and compare its loads with measured ones (or Lindqvist).
+    Validate(validate::ValidateArgs),
+}
+
+#[derive(Args, Clone)]
+pub struct CaseArgs {
+    /// Preset: smoke, quick or paper (as the case defines them).
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Override a case key, e.g. --set ice.thickness=0.04 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Let a run.dt above the critical time step through.
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// The case file (not needed with --resume).
+    case: Option<PathBuf>,
+    #[command(flatten)]
+    case_args: CaseArgs,
+    /// Run directory (default runs/<case name>[-<preset>]).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Continue a stopped run from its latest checkpoint.
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// Checkpoint interval: simulated seconds (0.5) or wall clock (30s, 10min).
+    #[arg(long)]
+    checkpoint_every: Option<String>,
+    /// Stop after this many steps, as if interrupted (for testing resume).
+    #[arg(long, hide = true)]
+    stop_after_steps: Option<u64>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Args)]
+struct CheckArgs {
+    case: PathBuf,
+    #[command(flatten)]
+    case_args: CaseArgs,
+    /// One JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct StatsArgs {
+    /// Run directory, or a directory holding only a loads.csv.
+    dir: PathBuf,
+    /// Window T0:T1 in s of tow time (default: the run's window; for a bare loads.csv, from
+    /// the first contact, or the first nonzero load, to the end).
+    #[arg(long)]
+    window: Option<String>,
+    /// How peaks are found: drop (failure events: the load falls to half a peak within
+    /// 0.1 s; the default) or prominence (the former rule).
+    #[arg(long)]
+    peaks: Option<String>,
+    /// Also draw the load history with the window, the mean and the peaks found into this PNG.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+/// A failure with its exit code.
+#[derive(Debug)]
+pub enum Failure {
+    Input(String),
+    Run(String),
+}
+
+impl From<icetank_io::IoError> for Failure {
+    fn from(e: icetank_io::IoError) -> Self {
+        if e.is_input() { Failure::Input(e.to_string()) } else { Failure::Run(e.to_string()) }
+    }
+}
+
+impl From<icetank_io::CaseError> for Failure {
+    fn from(e: icetank_io::CaseError) -> Self {
+        Failure::Input(e.to_string())
+    }
+}
+
+impl From<RunError> for Failure {
+    fn from(e: RunError) -> Self {
+        match e {
+            RunError::Io(e) => e.into(),
+            e => Failure::Run(e.to_string()),
+        }
+    }
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Failure::Run(format!("{e:#}"))
+    }
+}
+
+pub type CliResult<T> = std::result::Result<T, Failure>;
+
+/// The command line: parses `args` (the program name first), runs the command, and gives the
+/// exit code: 0 done, 1 the run failed, 2 bad input. Ctrl-C writes a checkpoint and stops
+/// (see [`interrupt`]).
+pub fn main<I, T>(args: I) -> u8
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    INSTALL_SIGNAL_HANDLER.store(true, Ordering::SeqCst);
+    let cli = Cli::parse_from(args);
+    match dispatch(cli) {
+        Ok(()) => 0,
+        Err(Failure::Input(m)) => {
+            eprintln!("error: {m}");
+            2
+        }
+        Err(Failure::Run(m)) => {
+            eprintln!("error: {m}");
+            1
+        }
+    }
+}
+
+/// Runs one command given as its words (without the program name), and returns what it gives
+/// as its result instead of printing it: the `--json` object of `check`, `stats`, `lindqvist`,
+/// `calibrate` and `bench`, and the directory of `run`, `repeat`, `sweep` and `validate`. Bad
+/// words are a [`Failure::Input`] with clap's message. No signal handler is installed: the
+/// caller stops a run by setting [`interrupt`].
+pub fn capture<I, T>(args: I) -> CliResult<output::Captured>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let words = std::iter::once(std::ffi::OsString::from("icetank")).chain(args.into_iter().map(Into::into));
+    let cli = Cli::try_parse_from(words).map_err(|e| {
+        // clap's first paragraph (what is wrong, and the valid values where it knows them).
+        let text = e.render().to_string();
+        let first = text.split("\n\n").next().unwrap_or("").trim();
+        Failure::Input(first.strip_prefix("error: ").unwrap_or(first).to_string())
+    })?;
+    output::capturing(|| dispatch(cli))
+}
+
+fn dispatch(cli: Cli) -> CliResult<()> {
+    match cli.command {
+        Command::Run(a) => cmd_run(a),
+        Command::Check(a) => cmd_check(a),
+        Command::Stats(a) => cmd_stats(a),
+        Command::Lindqvist(a) => calibrate::cmd_lindqvist(a),
+        Command::Repeat(a) => families::cmd_repeat(a),
+        Command::Sweep(a) => families::cmd_sweep(a),
+        Command::Bench(a) => bench::cmd_bench(a),
+        Command::Calibrate(a) => calibrate::cmd_calibrate(a),
+        Command::Validate(a) => validate::cmd_validate(a),
+    }
+}
+
+pub fn set_threads(threads: Option<usize>) -> usize {
+    let n = threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
+    let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+    n
+}
+
+pub fn load(path: &Path, a: &CaseArgs) -> CliResult<(LoadedCase, Built)> {
+    let lc = load_case(path, a.preset.as_deref(), &a.sets)?;
+    let (radius, layers) = icetank_io::build::resolution(&lc.case);
+    if let Some(cache) = icetank_io::material::pending_calibration(&lc.case, radius, layers) {
+        eprintln!(
+            "calibrating the ice material at {layers} layers (R = {radius:.4} m): virtual bending and compression \
+             tests, a few minutes; the result is cached in {}",
+            cache.display()
+        );
+    }
+    let built = build(&lc, a.force)?;
+    Ok((lc, built))
+}
+
+fn default_out(lc: &LoadedCase) -> PathBuf {
+    let name = match &lc.preset {
+        Some(p) => format!("{}-{p}", lc.case.name),
+        None => lc.case.name.clone(),
+    };
+    PathBuf::from("runs").join(name)
+}
+
+pub fn progress_bar(quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(1000);
+    pb.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb
+}
+
+pub fn show(pb: &ProgressBar, p: &Progress) {
+    let frac = p.steps as f64 / p.total_steps.max(1) as f64;
+    pb.set_position((frac * 1000.0) as u64);
+    let eta = if p.steps_per_s > 0.0 { (p.total_steps - p.steps) as f64 / p.steps_per_s } else { 0.0 };
+    pb.set_message(format!(
+        "t = {:.2}/{:.2} s | {:.0} steps/s | ETA {} | broken bonds {}",
+        p.tow_time,
+        p.duration,
+        p.steps_per_s,
+        human_duration(eta),
+        p.broken
+    ));
+}
+
+pub fn human_duration(s: f64) -> String {
+    if s < 60.0 {
+        format!("{s:.0} s")
+    } else if s < 3600.0 {
+        format!("{:.0} min {:.0} s", (s / 60.0).floor(), s % 60.0)
+    } else {
+        format!("{:.0} h {:.0} min", (s / 3600.0).floor(), (s % 3600.0) / 60.0)
+    }
+}
+
+/// Whether [`main`] runs: only the command line takes over SIGINT; a host process (Python)
+/// keeps its own handler and sets [`interrupt`] itself.
+static INSTALL_SIGNAL_HANDLER: AtomicBool = AtomicBool::new(false);
+
+/// The process's one stop request: a run that sees it set writes a checkpoint and its outputs
+/// and stops ([`RunOutcome::Interrupted`]); a family of runs stops after that run.
+pub fn interrupt() -> Arc<AtomicBool> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| Arc::new(AtomicBool::new(false))).clone()
+}
+
+fn interrupt_flag() -> Arc<AtomicBool> {
+    let flag = interrupt();
+    if !INSTALL_SIGNAL_HANDLER.load(Ordering::SeqCst) {
+        return flag;
+    }
+    let f = flag.clone();
+    let _ = ctrlc::set_handler(move || {
+        if f.swap(true, Ordering::SeqCst) {
+            eprintln!("\nsecond interrupt: stopping without a checkpoint");
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupt: writing a checkpoint and the outputs so far (press Ctrl-C again to quit at once)");
+    });
+    flag
+}
+
+fn cmd_run(a: RunArgs) -> CliResult<()> {
+    let threads = set_threads(a.threads);
+    let checkpoint = match &a.checkpoint_every {
+        Some(s) => Some(Interval::parse_str(s).map_err(|m| Failure::Input(format!("--checkpoint-every: {m}")))?),
+        None => None,
+    };
+    let interrupt = interrupt_flag();
+    let pb = progress_bar(a.quiet);
+    let outcome;
+    let out;
+    if let Some(dir) = &a.resume {
+        let case_path = dir.join("case.toml");
+        if !case_path.exists() {
+            return Err(Failure::Input(format!("{}: no case.toml: is this a run directory?", dir.display())));
+        }
+        let lc = load_case(&case_path, None, &[])?;
+        let built = build(&lc, true)?;
+        let checkpoint =
+            checkpoint.or_else(|| lc.case.run.checkpoint_every.as_ref().and_then(|v| Interval::parse(v).ok()));
+        let opts =
+            RunOptions { out: dir.clone(), threads, checkpoint, interrupt, stop_after_steps: a.stop_after_steps };
+        outcome = resume_case(&lc, &built.plan, built.info.warnings.clone(), &opts, &mut |p| show(&pb, p))?;
+        out = dir.clone();
+    } else {
+        let Some(case) = &a.case else {
+            return Err(Failure::Input("give a case file (icetank run CASE.toml) or --resume DIR".into()));
+        };
+        let (lc, built) = load(case, &a.case_args)?;
+        for w in &built.info.warnings {
+            eprintln!("warning: {w}");
+        }
+        out = a.out.clone().unwrap_or_else(|| default_out(&lc));
+        let checkpoint =
+            checkpoint.or_else(|| lc.case.run.checkpoint_every.as_ref().and_then(|v| Interval::parse(v).ok()));
+        let opts =
+            RunOptions { out: out.clone(), threads, checkpoint, interrupt, stop_after_steps: a.stop_after_steps };
+        eprintln!(
+            "{}: {} elements, {} bonds, dt = {:.3e} s, {} steps, {} thread(s)",
+            lc.case.name, built.info.n_particles, built.info.n_bonds, built.info.dt_s, built.info.steps, threads
+        );
+        outcome = run_case(&lc, built, &opts, &mut |p| show(&pb, p))?;
+    }
+    pb.finish_and_clear();
+    match outcome {
+        RunOutcome::Finished(s) => {
+            eprintln!(
+                "finished: {:.1} s simulated in {} ({:.3e} particle-steps/s); ice load mean {:.3} N, max {:.3} N; {} of {} bonds broken",
+                s.simulated_s,
+                human_duration(s.wall_s),
+                s.particle_steps_per_s,
+                s.ice_load_n.mean,
+                s.ice_load_n.max,
+                s.bonds.broken,
+                s.bonds.initial
+            );
+            output::run_dir(&out);
+            Ok(())
+        }
+        RunOutcome::Interrupted { steps } => {
+            eprintln!(
+                "stopped at step {steps}; checkpoint written. Resume with: icetank run --resume {}",
+                out.display()
+            );
+            output::run_dir(&out);
+            Err(Failure::Run("interrupted".into()))
+        }
+    }
+}
+
+/// Wall time of one steady-state step, s: after the first build of lists and 30 warm-up
+/// steps, the median of five batches of at least 0.2 s each (the first steps cost several
+/// times a steady one; the median keeps one batch slowed by another process from setting the
+/// figure).
+pub(crate) fn steady_step_time(mut w: icetank_core::World) -> CliResult<f64> {
+    let fail = |e: icetank_core::EngineError| Failure::Run(format!("the first steps already fail: {e}"));
+    w.prepare();
+    w.run_steps(30).map_err(fail)?;
+    let t = std::time::Instant::now();
+    w.run_steps(10).map_err(fail)?;
+    let first = t.elapsed().as_secs_f64() / 10.0;
+    let batch = ((0.2 / first.max(1e-9)).ceil() as u64).clamp(10, 100_000);
+    let mut times = Vec::new();
+    for _ in 0..5 {
+        let t = std::time::Instant::now();
+        w.run_steps(batch).map_err(fail)?;
+        times.push(t.elapsed().as_secs_f64() / batch as f64);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times[2])
+}
+
+fn cmd_check(a: CheckArgs) -> CliResult<()> {
+    let (lc, built) = load(&a.case, &a.case_args)?;
+    let per_step = steady_step_time(built.world.clone())?;
+    let estimate = per_step * built.info.steps as f64;
+    let i = &built.info;
+    if a.json {
+        let mut v = serde_json::to_value(i).map_err(|e| Failure::Run(e.to_string()))?;
+        v["case"] = serde_json::json!(lc.case.name);
+        v["preset"] = serde_json::json!(lc.preset);
+        v["estimated_run_s"] = serde_json::json!(estimate);
+        v["threads"] = serde_json::json!(rayon::current_num_threads());
+        v["full_scale"] = serde_json::json!(icetank_io::report::full_scale_inputs(&lc.case));
+        return output::json(&v);
+    }
+    println!("case {} ({}): valid", lc.case.name, lc.preset.as_deref().unwrap_or("as written"));
+    println!(
+        "  elements      {} (radius {:.4} m, {} layers, lattice thickness {:.4} m)",
+        i.n_particles, i.radius_m, i.layers, i.thickness_m
+    );
+    if i.n_floes > 0 {
+        println!("  floes         {} at concentration {:.3}", i.n_floes, i.ice_concentration.unwrap_or(0.0));
+    }
+    println!("  bonds         {}", i.n_bonds);
+    println!("  time step     {:.3e} s (critical estimate {:.3e} s)", i.dt_s, i.dt_critical_s);
+    println!("  steps         {} ({} s settle + {} s tow)", i.steps, built.plan.settle, built.plan.duration);
+    println!(
+        "  window        {:.2}–{:.2} s of tow time (first contact at {}, fully engaged at {:.2} s: geometric \
+         estimate; the run starts the window at the first contact it sees plus {:.2} s)",
+        i.window_s[0],
+        i.window_s[1],
+        i.first_contact_s.map(|t| format!("{t:.2} s")).unwrap_or_else(|| "never".into()),
+        i.fully_in_ice_s,
+        i.engage_s
+    );
+    println!("  l_c           {:.3} m (E = {:e} Pa)", i.characteristic_length_m, i.characteristic_modulus_pa);
+    for (name, d) in &i.clamp_distances_m {
+        println!("  clamp         {name}: {d:.3} m from the path ({:.1} l_c)", d / i.characteristic_length_m);
+    }
+    match &i.calibration {
+        None => println!(
+            "  bond strength σ_b^n = {:.4e} Pa, σ_b^s = {:.4e} Pa (as given)",
+            i.bond_normal_strength_pa, i.bond_shear_strength_pa
+        ),
+        Some(c) => {
+            let r = &c.record;
+            let method = match lc.case.ice.material.calibrate.map(|t| t.method).unwrap_or_default() {
+                icetank_io::case::CalibrationMethod::Cantilever => "the in-situ cantilever",
+                icetank_io::case::CalibrationMethod::ThreePoint => "three-point bending in air",
+            };
+            println!(
+                "  bond strength σ_b^n = {:.4e} Pa, σ_b^s = {:.4e} Pa, calibrated by {method} at {} layers in {} \
+                 iteration(s) ({}: {})",
+                r.bond_normal_strength_pa,
+                r.bond_shear_strength_pa,
+                r.layers,
+                r.iterations,
+                if c.from_cache { "cached" } else { "ran now, cached" },
+                c.cache_file.display()
+            );
+            let target = |v: Option<f64>| v.map_or("no target".to_string(), |t| format!("target {t:.4e} Pa"));
+            println!("    virtual σ_f   {:.4e} Pa ({})", r.flexural_pa, target(r.target_flexural_pa));
+            if let Some(sc) = r.compressive_pa {
+                println!("    virtual σ_c   {:.4e} Pa ({})", sc, target(r.target_compressive_pa));
+            }
+        }
+    }
+    let m = &lc.case.ice.material;
+    match lc.case.ice.crushing_strength() {
+        Some(s) => println!(
+            "  crushing      σ_cr = {s:.4e} Pa ({}): contacts carry at most σ_cr π R² = {:.3} N, elements \
+             crushed to R/2 leave the ice",
+            if m.crushing_strength.is_some() {
+                "ice.material.crushing_strength"
+            } else {
+                "ice.measured.compressive_strength"
+            },
+            s * std::f64::consts::PI * i.radius_m * i.radius_m
+        ),
+        None if !m.crushing => println!("  crushing      off (ice.material.crushing = false): elastic elements"),
+        None => println!(
+            "  crushing      none: no compressive strength given (ice.measured.compressive_strength or \
+             ice.material.crushing_strength), the elements are elastic"
+        ),
+    }
+    println!("  memory        about {:.0} MB", i.memory_bytes as f64 / 1e6);
+    println!("  run time      about {} on {} thread(s)", human_duration(estimate), rayon::current_num_threads());
+    if let Some(rows) = icetank_io::report::full_scale_inputs(&lc.case) {
+        println!(
+            "  full scale    λ = {} (Froude–Cauchy: lengths and stresses × λ, speeds and times × √λ)",
+            lc.case.scale.unwrap_or(1.0)
+        );
+        for r in rows {
+            println!(
+                "    {:<32} {:>10} {:<3} model → {:>10} {} full",
+                r.name,
+                sig(r.model),
+                r.unit,
+                sig(r.full),
+                r.unit
+            );
+        }
+    }
+    for w in &i.warnings {
+        println!("  warning: {w}");
+    }
+    Ok(())
+}
+
+/// Four significant digits, without exponent for everyday magnitudes.
+fn sig(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let mag = v.abs().log10().floor() as i32;
+    if (-3..7).contains(&mag) { format!("{:.*}", (3 - mag).max(0) as usize, v) } else { format!("{v:.3e}") }
+}
+
+fn parse_window(s: &str) -> CliResult<[f64; 2]> {
+    let bad = || Failure::Input(format!("--window {s}: give T0:T1 in seconds, e.g. 5:35"));
+    let (a, b) = s.split_once(':').ok_or_else(bad)?;
+    let (a, b): (f64, f64) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+    if a < b { Ok([a, b]) } else { Err(bad()) }
+}
+
+fn cmd_stats(a: StatsArgs) -> CliResult<()> {
+    let loads = a.dir.join("loads.csv");
+    if !loads.exists() {
+        return Err(Failure::Input(format!("{}: no loads.csv here", a.dir.display())));
+    }
+    let h = icetank_io::report::read_loads(&loads).map_err(|e| Failure::Input(e.to_string()))?;
+    let summary = std::fs::read_to_string(a.dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+    let window = match &a.window {
+        Some(w) => parse_window(w)?,
+        None => match summary.as_ref().and_then(|v| Some([v["window_s"][0].as_f64()?, v["window_s"][1].as_f64()?])) {
+            Some(w) => w,
+            None => icetank_io::report::choose_window(&h, 0.0, None).window_s,
+        },
+    };
+    let rule = match &a.peaks {
+        Some(name) => icetank_core::analysis::stats::PeakRule::by_name(name)
+            .ok_or_else(|| Failure::Input(format!("--peaks {name}: give drop or prominence")))?,
+        None => summary.as_ref().and_then(|v| serde_json::from_value(v["peak_rule"].clone()).ok()).unwrap_or_default(),
+    };
+    let r = icetank_io::report::stats_report(&h, window, &rule).map_err(|e| Failure::Input(e.to_string()))?;
+    if let Some(png) = &a.plot {
+        let name = summary
+            .as_ref()
+            .and_then(|v| Some(format!("{} ({})", v["case"].as_str()?, v["preset"].as_str().unwrap_or("as written"))));
+        let title = format!(
+            "{}: ice load, peaks by the {} rule",
+            name.unwrap_or_else(|| a.dir.display().to_string()),
+            rule.name()
+        );
+        icetank_io::plots::plot_loads_with_peaks(png, &h, window, &rule, &title)
+            .map_err(|e| Failure::Run(e.to_string()))?;
+    }
+    if a.json {
+        return output::json(&r);
+    }
+    println!(
+        "window {:.3}–{:.3} s, {} samples; peaks: {}",
+        r.window_s[0],
+        r.window_s[1],
+        r.samples,
+        r.peak_rule.name()
+    );
+    let ci = |c: Option<[f64; 2]>| c.map(|[lo, hi]| format!("[{lo:.4}, {hi:.4}]")).unwrap_or_else(|| "-".into());
+    println!(
+        "{:<4} {:>12} {:>24} {:>12} {:>12} {:>12} {:>12} {:>8} {:>10}",
+        "", "mean", "95 % of the mean", "std", "max", "min", "mean peak", "peaks", "f_dom (Hz)"
+    );
+    for (name, s) in &r.load {
+        let unit = if name.starts_with('f') { "N" } else { "N·m" };
+        println!(
+            "{:<4} {:>12.4} {:>24} {:>12.4} {:>12.4} {:>12.4} {:>12.4} {:>8} {:>10.3}  {unit}",
+            name,
+            s.mean,
+            ci(s.mean_ci95),
+            s.std,
+            s.max,
+            s.min,
+            s.mean_peak,
+            s.n_peaks,
+            s.dominant_frequency_hz
+        );
+    }
+    let il = &r.ice_load_n;
+    println!(
+        "ice load (−F_x): mean {:.4} N (95 % interval of the mean {} N), max {:.4} N, mean peak {:.4} N, std {:.4} N",
+        il.mean,
+        ci(il.mean_ci95),
+        il.max,
+        il.mean_peak,
+        il.std
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_captured_command_hands_back_its_json_and_bad_words_are_input_errors() {
+        let words = [
+            "lindqvist",
+            "--thickness=0.03",
+            "--flexural-strength=5e5",
+            "--modulus=2e9",
+            "--breadth=1",
+            "--stem-angle=30",
+            "--waterline-angle=20",
+            "--friction=0.1",
+            "--speed=1",
+            "--json",
+        ];
+        let c = capture(words).unwrap_or_else(|_| panic!("lindqvist runs"));
+        let v = c.json.expect("lindqvist --json gives an object");
+        let (rc, rb, total) =
+            (v["r_c_n"].as_f64().unwrap(), v["r_b_n"].as_f64().unwrap(), v["r_ice_n"].as_f64().unwrap());
+        assert!(rc > 0.0 && rb > 0.0 && total > rc + rb, "{v}");
+        assert!(c.dir.is_none());
+        match capture(["bench", "--particles=-5"]) {
+            Err(Failure::Input(m)) => {
+                assert!(m.starts_with("invalid value '-5' for '--particles"), "{m}");
+                assert!(!m.contains("For more information"), "{m}");
+            }
+            _ => panic!("a negative element count is bad input"),
+        }
+    }
+}
