@@ -146,6 +146,11 @@ pub struct CalibrateArgs {
     /// (runs the tests once more).
     #[arg(long)]
     curves: Option<PathBuf>,
+    /// With --curves: only these tests (three-point, compression, cantilever-down,
+    /// cantilever-up, plate; default all). The plate test is most of the cost: its sheet is
+    /// 6 l_c square.
+    #[arg(long, value_delimiter = ',', value_parser = ["three-point", "compression", "cantilever-down", "cantilever-up", "plate"])]
+    tests: Vec<String>,
     /// Run the tests once with the given micro parameters instead of iterating.
     #[arg(long)]
     evaluate: bool,
@@ -316,7 +321,7 @@ fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> 
         (c.bonds, c.bending, c.compression, c.plate, c.iterations.len(), c.converged)
     };
     if let Some(dir) = &a.curves {
-        write_curves(dir, bonds, &specimen)?;
+        write_curves(dir, bonds, &specimen, &a.tests)?;
     }
     Ok(Outcome {
         radius,
@@ -339,24 +344,40 @@ fn write_curves(
     dir: &std::path::Path,
     bonds: icetank_core::bonds::BondParameters,
     s: &icetank_core::calibration::Specimen,
+    only: &[String],
 ) -> CliResult<()> {
     use icetank_core::calibration::*;
+    let wanted = |name: &str| only.is_empty() || only.iter().any(|t| t == name);
     std::fs::create_dir_all(dir).map_err(|e| Failure::Run(format!("{}: {e}", dir.display())))?;
     let run = |e: icetank_core::EngineError| Failure::Run(e.to_string());
     // (file stem, numbers, curve, x label, y label)
     type Test<'a> = (&'a str, serde_json::Value, Vec<(f64, f64)>, &'a str, &'a str);
     let mut tests: Vec<Test> = Vec::new();
-    let (r, h) = three_point_bending_curve(bonds, s).map_err(run)?;
-    tests.push(("three_point", serde_json::to_value(r).unwrap_or_default(), h, "tool travel (mm)", "force (N)"));
-    let (r, h) = uniaxial_compression_curve(bonds, s).map_err(run)?;
-    tests.push(("compression", serde_json::to_value(r).unwrap_or_default(), h, "platen travel (mm)", "force (N)"));
-    for (name, loading) in [("cantilever_down", Loading::Down), ("cantilever_up", Loading::Up)] {
-        let (r, h) = in_situ_cantilever(bonds, s, loading, true).map_err(run)?;
-        tests.push((name, serde_json::to_value(r).unwrap_or_default(), h, "tip travel (mm)", "force (N)"));
+    if wanted("three-point") {
+        let (r, h) = three_point_bending_curve(bonds, s).map_err(run)?;
+        tests.push(("three_point", serde_json::to_value(r).unwrap_or_default(), h, "tool travel (mm)", "force (N)"));
     }
-    let (r, h) = plate_deflection(bonds, s).map_err(run)?;
-    let h: Vec<(f64, f64)> = h.into_iter().map(|(t, w)| (t * 1e-3, w)).collect();
-    tests.push(("plate", serde_json::to_value(r).unwrap_or_default(), h, "time (s)", "deflection under the load (m)"));
+    if wanted("compression") {
+        let (r, h) = uniaxial_compression_curve(bonds, s).map_err(run)?;
+        tests.push(("compression", serde_json::to_value(r).unwrap_or_default(), h, "platen travel (mm)", "force (N)"));
+    }
+    for (name, loading) in [("cantilever_down", Loading::Down), ("cantilever_up", Loading::Up)] {
+        if wanted(&name.replace('_', "-")) {
+            let (r, h) = in_situ_cantilever(bonds, s, loading, true).map_err(run)?;
+            tests.push((name, serde_json::to_value(r).unwrap_or_default(), h, "tip travel (mm)", "force (N)"));
+        }
+    }
+    if wanted("plate") {
+        let (r, h) = plate_deflection(bonds, s).map_err(run)?;
+        let h: Vec<(f64, f64)> = h.into_iter().map(|(t, w)| (t * 1e-3, w)).collect();
+        tests.push((
+            "plate",
+            serde_json::to_value(r).unwrap_or_default(),
+            h,
+            "time (s)",
+            "deflection under the load (m)",
+        ));
+    }
     for (name, numbers, curve, x, y) in tests {
         let png = dir.join(format!("{name}.png"));
         let mm: Vec<(f64, f64)> = curve.iter().map(|p| (p.0 * 1e3, p.1)).collect();

@@ -693,6 +693,29 @@ fn calibrate_writes_the_curve_and_numbers_of_every_virtual_test() {
         let key = if test == "plate" { "modulus" } else { "strength" };
         assert!(v["result"][key].as_f64().unwrap() > 0.0, "{test}: {v}");
     }
+    // --tests picks the tests whose curves are written.
+    let some = tmp("curves-some");
+    let out = icetank(&[
+        "calibrate",
+        "--thickness",
+        "0.03",
+        "--layers",
+        "1",
+        "--evaluate",
+        "--method",
+        "three-point",
+        "--threads",
+        "1",
+        "--curves",
+        some.to_str().unwrap(),
+        "--tests",
+        "compression,cantilever-up",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for (test, written) in [("compression", true), ("cantilever_up", true), ("plate", false), ("three_point", false)] {
+        assert_eq!(some.join(format!("{test}.json")).exists(), written, "{test}");
+    }
+    let _ = std::fs::remove_dir_all(some);
     // A sheet that would not float is refused before any test runs.
     let sink = icetank(&["calibrate", "--thickness", "0.03", "--layers", "1", "--evaluate", "--water-density", "900"]);
     assert_eq!(sink.status.code(), Some(2));

@@ -158,7 +158,10 @@ def test_lindqvist_matches_the_command_line():
 def test_a_run_interrupted_from_python_resumes_from_the_command_line(tmp_path, python_run):
     out = tmp_path / "interrupted"
     script = f"""
-import sys, icetank
+import signal, sys, icetank
+# Python leaves SIGINT ignored when it starts with it ignored (a background job of a
+# non-interactive shell, as some CI runners start it): give it the usual handler.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 case = icetank.load_case({str(CASE)!r}, preset="smoke", set={TINY!r})
 try:
     case.run(out={str(out)!r}, threads=1, progress=False, checkpoint_every="0.05")
@@ -182,6 +185,24 @@ print("finished", flush=True)
     assert r.returncode == 0, r.stderr
     for name in ["loads.csv", "bond_breaks.csv"]:
         assert (out / name).read_bytes() == (python_run.dir / name).read_bytes(), name
+
+
+def test_a_run_releases_the_gil(tmp_path):
+    import threading
+
+    case = icetank.load_case(CASE, preset="smoke", set=TINY)
+    worker = threading.Thread(target=case.run, kwargs=dict(out=tmp_path / "gil", threads=1, progress=False))
+    t0 = time.perf_counter()
+    worker.start()
+    ticks = 0
+    while worker.is_alive():
+        ticks += 1  # Python work on this thread while the engine runs on its own
+        time.sleep(0.001)
+    elapsed = time.perf_counter() - t0
+    assert icetank.open_run(tmp_path / "gil").finished
+    # Held for the whole run, the GIL would leave this loop a handful of turns; released, it
+    # turns about once a millisecond (allow a factor of 20 for a busy machine).
+    assert elapsed > 1.0 and ticks > 50 * elapsed, (ticks, elapsed)
 
 
 def test_sweep_returns_its_table_and_reuses_finished_runs(tmp_path):
