@@ -16,14 +16,14 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 create_exception!(
-    _native,
+    icetank,
     CaseError,
     PyValueError,
     "Bad input: a case key, a value out of its range, a missing file or a bad argument. The message names \
      the key path (or argument) and what would be valid."
 );
 create_exception!(
-    _native,
+    icetank,
     RunError,
     PyRuntimeError,
     "A run or test that could not finish: the engine's guards stopped it, or a file could not be written."

@@ -6,7 +6,7 @@ The Python interface drives the same library as the ``icetank`` command line, in
 >>> case = icetank.load_case("cases/cssrc/202.toml", preset="smoke", set={"ice.thickness": 0.04})
 >>> run = case.run()                      # the GIL is released; Ctrl-C checkpoints and raises
 >>> run.loads["fx_n"]                     # numpy array, N
->>> run.stats(window=(2.0, 6.0))["ice_load_n"]["mean"]
+>>> run.stats(window=(0.5, 2.0))["ice_load_n"]["mean"]
 
 Units are SI everywhere (m, s, kg, N, N·m, Pa), as in the case files and the outputs.
 Bad input raises :class:`CaseError` (a ``ValueError``) whose message names the key path and
