@@ -6,7 +6,7 @@
 Writes runs/wass-thickness-sweep/ (one run per thickness, sweep.csv) and
 runs/wass-thickness-sweep/thickness_sweep.png. Finished runs are reused when run again.
 Options: --preset, --thickness 0.02,0.03,0.04, --threads, and --set key=value for any case key
-(e.g. --set run.duration=0.5 for a short try).
+(a short try: --set run.duration=1.0 --set run.window=[0.5,1.0]).
 """
 
 import argparse
@@ -38,7 +38,11 @@ def main() -> None:
         try:
             fixed[key] = float(value)
         except ValueError:
-            fixed[key] = value
+            # [a,b] lists of numbers, else the text itself
+            if value.startswith("[") and value.endswith("]"):
+                fixed[key] = [float(x) for x in value[1:-1].split(",")]
+            else:
+                fixed[key] = value
     thicknesses = [float(h) for h in a.thickness.split(",")]
     case = icetank.load_case(ROOT / "cases" / "wass" / "base-level.toml", preset=a.preset, set=fixed)
 

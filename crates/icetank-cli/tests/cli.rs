@@ -146,6 +146,8 @@ fn bad_input_gives_a_clear_error_and_exit_code_2() {
         &["check", "cases/cssrc/202.toml", "--preset", "smoke", "--set", "run.dt=1e-3"],
         &["run.dt", "critical", "--force"],
     );
+    let late = write("late.toml", "[run]\nduration = 2.0\nwindow = [1.0, 3.0]\n");
+    expect_input_error(&["check", &late], &["run.window", "ends after the tow", "run.duration = 2"]);
     expect_input_error(&["check", "cases/cssrc/202.toml", "--preset", "nonesuch"], &["nonesuch", "smoke"]);
     expect_input_error(&["check", "cases/cssrc/nonesuch.toml"], &["nonesuch.toml"]);
     let _ = std::fs::remove_dir_all(d);

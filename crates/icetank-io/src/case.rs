@@ -837,6 +837,18 @@ pub fn validate(c: &Case) -> Result<(), (String, String)> {
             format!("[{a}, {b}] is not valid: give [t0, t1] with t0 < t1 (s of tow time)"),
         ));
     }
+    // A window past the end of the tow would only be found when the run is over.
+    if let Some([a, b]) = r.window
+        && b > r.duration * (1.0 + 1e-9)
+    {
+        return Err((
+            "run.window".into(),
+            format!(
+                "[{a}, {b}] ends after the tow (run.duration = {} s): give t1 ≤ {}, or a longer run.duration",
+                r.duration, r.duration
+            ),
+        ));
+    }
     if let Some(p) = &r.peaks
         && icetank_core::analysis::stats::PeakRule::by_name(p).is_none()
     {
