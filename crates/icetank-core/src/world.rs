@@ -1,6 +1,6 @@
 //! The world: every particle, bond, contact, wall and structure, and the time step.
 
-use crate::bonds::{BondBreak, BondInput, BondOutput, BondParameters, Bonds, Incidence, update_bond};
+use crate::bonds::{BondBreak, BondInput, BondOutput, BondParameters, Bonds, Incidence};
 use crate::contact::geometry::{contact_sphere_plane, contact_sphere_sphere};
 use crate::contact::{
     ContactInput, ContactLaw, damping_ratio_for_restitution, effective_mass, sphere_sphere_stiffness,
@@ -569,7 +569,7 @@ impl World {
     fn bond_pass(&mut self) {
         const CHUNK: usize = 1024;
         let p = &self.particles;
-        let bp = self.bond_parameters;
+        let law = crate::bonds::BondLaw::new(&self.bond_parameters);
         let dt = self.params.dt;
         let time = self.time;
         let crushing_strength = self.material.crushing_strength.unwrap_or(Real::INFINITY);
@@ -586,8 +586,7 @@ impl World {
                 let k = ci * CHUNK + o;
                 let (i, j) = (a[k] as usize, b[k] as usize);
                 let (mass, inertia) = Self::pair_inertia(p, i, j);
-                let u = update_bond(
-                    &bp,
+                let u = law.update(
                     *s,
                     BondInput {
                         pa: p.positions[i],

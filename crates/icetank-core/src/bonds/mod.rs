@@ -122,92 +122,119 @@ pub struct BondUpdate {
     pub released: Real,
 }
 
-/// Updates one intact bond (SPEC §2.4): total normal force, incremental shear, twist and
-/// bending rotated into the current frame, damping, stresses of paper eq. 1, failure.
-#[inline]
-pub fn update_bond(p: &BondParameters, s: BondState, b: BondInput) -> BondUpdate {
-    let d = b.pb - b.pa;
-    let dist = d.length();
-    let n = d / dist;
-    let rbar = p.radius_multiplier * b.ra.min(b.rb);
-    let r2 = rbar * rbar;
-    let area = PI * r2;
-    let inertia = 0.25 * PI * r2 * r2;
-    let polar = 2.0 * inertia;
-    let kn = p.modulus / b.rest_length;
-    let ks = kn / (2.0 * (1.0 + p.poisson));
-    let centre = b.pa + n * (b.ra + 0.5 * (dist - b.ra - b.rb));
-    let vrel = (b.vb + b.wb.cross(centre - b.pb)) - (b.va + b.wa.cross(centre - b.pa));
-    let vn = vrel.dot(n);
-    let vs = vrel - n * vn;
-    let wrel = b.wb - b.wa;
-    let wt = wrel.dot(n);
-    let wbend = wrel - n * wt;
+/// The parts of the bond law that depend on the material only, computed once per pass: the
+/// bond update then needs 6 divisions and 7 square roots instead of 14 and 9 (its arithmetic
+/// is most of the step, docs/performance.md).
+#[derive(Clone, Copy, Debug)]
+pub struct BondLaw {
+    p: BondParameters,
+    /// k_s / k_n = 1 / (2 (1 + ν)).
+    shear_over_normal: Real,
+    /// √(k_s / k_n) and √(k_s J / (k_n I)) = √(1 / (1 + ν)): the dashpots' ratios.
+    shear_ratio: Real,
+    twist_ratio: Real,
+}
 
-    let normal_force = kn * area * (dist - b.rest_length);
-    let shear_force = project_keep_length(s.shear_force, n) + vs * (ks * area * b.dt);
-    let twist_moment = s.twist_moment + ks * polar * wt * b.dt;
-    let bend_moment = project_keep_length(s.bend_moment, n) + wbend * (kn * inertia * b.dt);
+impl BondLaw {
+    pub fn new(p: &BondParameters) -> Self {
+        let shear_over_normal = 0.5 / (1.0 + p.poisson);
+        BondLaw {
+            p: *p,
+            shear_over_normal,
+            shear_ratio: shear_over_normal.sqrt(),
+            twist_ratio: (1.0 / (1.0 + p.poisson)).sqrt(),
+        }
+    }
 
-    let sigma = normal_force / area + bend_moment.length() * rbar / inertia;
-    let tau = shear_force.length() / area + twist_moment.abs() * rbar / polar;
-    let compression = (-normal_force / area).max(0.0);
-    let tau_strength = p.shear_strength + p.friction * compression;
-    let tensile = sigma > p.normal_strength;
-    let sheared = tau > tau_strength;
-    let crushed = compression > b.crushing_strength;
-    if tensile || sheared || crushed {
-        let mode = if crushed {
-            BreakMode::Crushing
-        } else if tensile && (!sheared || sigma / p.normal_strength >= tau / tau_strength) {
-            BreakMode::Tensile
-        } else {
-            BreakMode::Shear
-        };
-        let held = 0.5 * normal_force * normal_force / (kn * area)
-            + 0.5 * shear_force.length_squared() / (ks * area)
-            + 0.5 * twist_moment * twist_moment / (ks * polar)
-            + 0.5 * bend_moment.length_squared() / (kn * inertia);
-        let pressed = (b.ra + b.rb - dist).max(0.0);
-        let contact = 0.5 * crate::contact::sphere_sphere_stiffness(p.modulus, b.ra, b.rb) * pressed * pressed;
-        return BondUpdate {
-            state: s,
-            output: BondOutput::default(),
-            failure: Some((mode, sigma, tau)),
+    /// Updates one intact bond (SPEC §2.4): total normal force, incremental shear, twist and
+    /// bending rotated into the current frame, damping, stresses of paper eq. 1, failure.
+    #[inline]
+    pub fn update(&self, s: BondState, b: BondInput) -> BondUpdate {
+        let p = &self.p;
+        let d = b.pb - b.pa;
+        let dist = d.length();
+        let n = d * (1.0 / dist);
+        let rbar = p.radius_multiplier * b.ra.min(b.rb);
+        let r2 = rbar * rbar;
+        let area = PI * r2;
+        let inertia = 0.25 * PI * r2 * r2;
+        let polar = 2.0 * inertia;
+        // σ = F_n/A + |M_b| r̄/I and τ = |F_s|/A + |M_t| r̄/J, with J = 2I.
+        let per_area = 1.0 / area;
+        let bend_factor = rbar / inertia;
+        let kn = p.modulus / b.rest_length;
+        let ks = kn * self.shear_over_normal;
+        let centre = b.pa + n * (b.ra + 0.5 * (dist - b.ra - b.rb));
+        let vrel = (b.vb + b.wb.cross(centre - b.pb)) - (b.va + b.wa.cross(centre - b.pa));
+        let vn = vrel.dot(n);
+        let vs = vrel - n * vn;
+        let wrel = b.wb - b.wa;
+        let wt = wrel.dot(n);
+        let wbend = wrel - n * wt;
+
+        let normal_force = kn * area * (dist - b.rest_length);
+        let shear_force = project_keep_length(s.shear_force, n) + vs * (ks * area * b.dt);
+        let twist_moment = s.twist_moment + ks * polar * wt * b.dt;
+        let bend_moment = project_keep_length(s.bend_moment, n) + wbend * (kn * inertia * b.dt);
+
+        let sigma = normal_force * per_area + bend_moment.length() * bend_factor;
+        let tau = shear_force.length() * per_area + twist_moment.abs() * (0.5 * bend_factor);
+        let compression = (-normal_force * per_area).max(0.0);
+        let tau_strength = p.shear_strength + p.friction * compression;
+        let tensile = sigma > p.normal_strength;
+        let sheared = tau > tau_strength;
+        let crushed = compression > b.crushing_strength;
+        if tensile || sheared || crushed {
+            let mode = if crushed {
+                BreakMode::Crushing
+            } else if tensile && (!sheared || sigma / p.normal_strength >= tau / tau_strength) {
+                BreakMode::Tensile
+            } else {
+                BreakMode::Shear
+            };
+            let held = 0.5 * normal_force * normal_force / (kn * area)
+                + 0.5 * shear_force.length_squared() / (ks * area)
+                + 0.5 * twist_moment * twist_moment / (ks * polar)
+                + 0.5 * bend_moment.length_squared() / (kn * inertia);
+            let pressed = (b.ra + b.rb - dist).max(0.0);
+            let contact = 0.5 * crate::contact::sphere_sphere_stiffness(p.modulus, b.ra, b.rb) * pressed * pressed;
+            return BondUpdate {
+                state: s,
+                output: BondOutput::default(),
+                failure: Some((mode, sigma, tau)),
+                centre,
+                damped: 0.0,
+                released: held - contact,
+            };
+        }
+
+        // Dashpots c = 2ζ√(m k) for each spring; k_s/k_n = 1/(2(1+ν)) and k_s J/(k_n I) =
+        // 1/(1+ν) share one square root per kind.
+        let (mut damp_n, mut damp_s, mut damp_t, mut damp_b) = (0.0, Vec3::ZERO, 0.0, Vec3::ZERO);
+        let mut damped = 0.0;
+        if p.damping_ratio > 0.0 {
+            let z2 = 2.0 * p.damping_ratio;
+            let cn = z2 * (b.mass * kn * area).sqrt();
+            let cb = z2 * (b.inertia * kn * inertia).sqrt();
+            damp_n = cn * vn;
+            damp_s = vs * (cn * self.shear_ratio);
+            damp_t = cb * self.twist_ratio * wt;
+            damp_b = wbend * cb;
+            // Each dashpot resists its own relative rate: c v² ≥ 0.
+            damped = (damp_n * vn + damp_s.dot(vs) + damp_t * wt + damp_b.dot(wbend)) * b.dt;
+        }
+
+        let shear_total = shear_force + damp_s;
+        let force_on_a = n * (normal_force + damp_n) + shear_total;
+        let torque_on_a = (centre - b.pa).cross(shear_total) + n * (twist_moment + damp_t) + bend_moment + damp_b;
+        BondUpdate {
+            state: BondState { shear_force, bend_moment, twist_moment },
+            output: BondOutput { force_on_a, torque_on_a },
+            failure: None,
             centre,
-            damped: 0.0,
-            released: held - contact,
-        };
-    }
-
-    // Dashpots c = 2ζ√(m k) for each spring; k_s/k_n = 1/(2(1+ν)) and k_s J/(k_n I) = 1/(1+ν)
-    // share one square root per kind.
-    let (mut damp_n, mut damp_s, mut damp_t, mut damp_b) = (0.0, Vec3::ZERO, 0.0, Vec3::ZERO);
-    let mut damped = 0.0;
-    if p.damping_ratio > 0.0 {
-        let z2 = 2.0 * p.damping_ratio;
-        let cn = z2 * (b.mass * kn * area).sqrt();
-        let cb = z2 * (b.inertia * kn * inertia).sqrt();
-        let shear_ratio = (0.5 / (1.0 + p.poisson)).sqrt();
-        let twist_ratio = (1.0 / (1.0 + p.poisson)).sqrt();
-        damp_n = cn * vn;
-        damp_s = vs * (cn * shear_ratio);
-        damp_t = cb * twist_ratio * wt;
-        damp_b = wbend * cb;
-        // Each dashpot resists its own relative rate: c v² ≥ 0.
-        damped = (damp_n * vn + damp_s.dot(vs) + damp_t * wt + damp_b.dot(wbend)) * b.dt;
-    }
-
-    let shear_total = shear_force + damp_s;
-    let force_on_a = n * (normal_force + damp_n) + shear_total;
-    let torque_on_a = (centre - b.pa).cross(shear_total) + n * (twist_moment + damp_t) + bend_moment + damp_b;
-    BondUpdate {
-        state: BondState { shear_force, bend_moment, twist_moment },
-        output: BondOutput { force_on_a, torque_on_a },
-        failure: None,
-        centre,
-        damped,
-        released: 0.0,
+            damped,
+            released: 0.0,
+        }
     }
 }
 
