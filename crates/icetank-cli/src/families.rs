@@ -69,7 +69,7 @@ pub(crate) fn run_one(path: &Path, args: &CaseArgs, out: PathBuf, threads: usize
     pb.finish_and_clear();
     match outcome {
         RunOutcome::Finished(s) => Ok(*s),
-        RunOutcome::Interrupted { .. } => Err(Failure::Run("interrupted".into())),
+        RunOutcome::Interrupted { .. } => Err(Failure::Run(crate::INTERRUPTED.into())),
     }
 }
 

@@ -131,6 +131,9 @@ struct StatsArgs {
     json: bool,
 }
 
+/// The message of the [`Failure::Run`] a run stopped by [`interrupt`] ends in.
+pub const INTERRUPTED: &str = "interrupted";
+
 /// A failure with its exit code.
 #[derive(Debug)]
 pub enum Failure {
@@ -379,7 +382,7 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
                 out.display()
             );
             output::run_dir(&out);
-            Err(Failure::Run("interrupted".into()))
+            Err(Failure::Run(INTERRUPTED.into()))
         }
     }
 }

@@ -670,21 +670,16 @@ fn the_version_names_the_commit_the_backends_and_the_kernel() {
 /// the basin's in-situ cantilever (both ways) and plate test, and the tests in air.
 #[test]
 fn calibrate_writes_the_curve_and_numbers_of_every_virtual_test() {
+    // One-layer virtual tests on one thread, writing their curves into `dir`.
+    let curves = |dir: &Path, extra: &[&str]| {
+        let mut args =
+            vec!["calibrate", "--thickness", "0.03", "--layers", "1", "--evaluate", "--threads", "1", "--curves"];
+        args.push(dir.to_str().unwrap());
+        args.extend_from_slice(extra);
+        icetank(&args)
+    };
     let d = tmp("curves");
-    let out = icetank(&[
-        "calibrate",
-        "--thickness",
-        "0.03",
-        "--layers",
-        "1",
-        "--evaluate",
-        "--density",
-        "924",
-        "--threads",
-        "1",
-        "--curves",
-        d.to_str().unwrap(),
-    ]);
+    let out = curves(&d, &["--density", "924"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("in-situ cantilever") && text.contains("plate deflection"), "{text}");
@@ -697,22 +692,7 @@ fn calibrate_writes_the_curve_and_numbers_of_every_virtual_test() {
     }
     // --tests picks the tests whose curves are written.
     let some = tmp("curves-some");
-    let out = icetank(&[
-        "calibrate",
-        "--thickness",
-        "0.03",
-        "--layers",
-        "1",
-        "--evaluate",
-        "--method",
-        "three-point",
-        "--threads",
-        "1",
-        "--curves",
-        some.to_str().unwrap(),
-        "--tests",
-        "compression,cantilever-up",
-    ]);
+    let out = curves(&some, &["--method", "three-point", "--tests", "compression,cantilever-up"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     for (test, written) in [("compression", true), ("cantilever_up", true), ("plate", false), ("three_point", false)] {
         assert_eq!(some.join(format!("{test}.json")).exists(), written, "{test}");

@@ -81,10 +81,10 @@ fn interruptible<T: Send + 'static>(
                     let stopped = py.detach(move || rx.recv());
                     let _ = worker.join();
                     flag.store(false, Ordering::SeqCst);
-                    // A run that saw the request ends in Failure::Run("interrupted"): that is
+                    // A run that saw the request ends in Failure::Run(INTERRUPTED): that is
                     // the KeyboardInterrupt itself. Another failure on the way is reported.
                     return match stopped {
-                        Ok(Err(Failure::Run(m))) if m != "interrupted" => Err(RunError::new_err(m)),
+                        Ok(Err(Failure::Run(m))) if m != icetank::INTERRUPTED => Err(RunError::new_err(m)),
                         _ => Err(raised),
                     };
                 }
