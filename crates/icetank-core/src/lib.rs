@@ -42,6 +42,7 @@ pub mod math;
 pub mod neighbour;
 pub mod parallel;
 pub mod particles;
+pub mod stepper;
 pub mod structures;
 pub mod water;
 pub mod world;

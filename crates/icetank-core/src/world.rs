@@ -302,6 +302,18 @@ impl World {
         }
     }
 
+    /// Whether [`World::prepare`] has run since the particles or bonds were last changed by hand.
+    pub fn is_prepared(&self) -> bool {
+        self.ready
+    }
+
+    /// The guards the step runs every `guard_every` steps: [`World::check`] and the
+    /// kinetic-energy jump, for a stepper that advances the world by other means.
+    pub fn check_guards(&mut self) -> Result<(), EngineError> {
+        self.check()?;
+        self.check_energy()
+    }
+
     /// Translational plus rotational kinetic energy of the free elements, J, and their mass, kg.
     fn free_kinetic_energy(&self) -> (Real, Real) {
         let p = &self.particles;
@@ -415,7 +427,18 @@ impl World {
     /// particles by cell every `reorder_every` rebuilds), and the triangle candidates of
     /// structures that moved.
     fn update_neighbours(&mut self) -> Result<(), EngineError> {
-        let skin = self.neighbours.skin;
+        let moved = self.neighbours.max_displacement(&self.particles.positions);
+        if moved > 0.5 * self.neighbours.skin || !moved.is_finite() {
+            self.rebuild_neighbours()?;
+        }
+        self.update_candidates();
+        Ok(())
+    }
+
+    /// Rebuilds the contact list now (reordering particles by cell every `reorder_every`
+    /// rebuilds), as the step does once anything has moved half the skin: for a stepper that
+    /// watches the displacement itself ([`crate::stepper`]). A blown-up state is an error.
+    pub fn rebuild_neighbours(&mut self) -> Result<(), EngineError> {
         let moved = self.neighbours.max_displacement(&self.particles.positions);
         let r_max = self.particles.radii.iter().cloned().fold(0.0, f64::max);
         // (A NaN displacement fails `moved.is_finite()`.)
@@ -423,23 +446,28 @@ impl World {
             // Nothing moves a diameter in a few steps unless the state has blown up.
             self.check()?;
         }
-        if moved > 0.5 * skin {
-            if self.params.reorder_every > 0 && self.rebuilds_since_reorder.is_multiple_of(self.params.reorder_every) {
-                self.reorder();
-            }
-            self.rebuilds_since_reorder += 1;
-            self.neighbours.rebuild(&self.particles, &self.bonds, &self.bond_incidence);
-            for s in &mut self.structures {
-                s.candidates.built_at = None;
-            }
+        if self.params.reorder_every > 0 && self.rebuilds_since_reorder.is_multiple_of(self.params.reorder_every) {
+            self.reorder();
         }
+        self.rebuilds_since_reorder += 1;
+        self.neighbours.rebuild(&self.particles, &self.bonds, &self.bond_incidence);
+        for s in &mut self.structures {
+            s.candidates.built_at = None;
+        }
+        Ok(())
+    }
+
+    /// Finds the triangle candidates of every structure that has moved half the skin since
+    /// its last search (or whose list a rebuild invalidated), as the step does after the
+    /// neighbour check.
+    pub fn update_candidates(&mut self) {
+        let skin = self.neighbours.skin;
         let p = &self.particles;
         for s in &mut self.structures {
             if s.needs_candidates(skin) {
                 s.find_candidates(&self.neighbours.grid, &p.positions, &p.radii, &p.labels, 2.0 * skin);
             }
         }
-        Ok(())
     }
 
     /// Sorts particles by grid cell for memory locality and remaps every slot reference.

@@ -29,6 +29,13 @@ pub enum Motion {
 }
 
 impl Motion {
+    /// Position and velocity after the step from t to t + Δt that starts at `position`:
+    /// the midpoint velocity moves it, the velocity at the step's end is its new velocity
+    /// ([`Structure::advance`]; a stepper that plans structure motion ahead uses it too).
+    pub fn advanced(&self, position: Vec3, t: Real, dt: Real) -> (Vec3, Vec3) {
+        (position + self.velocity(t + 0.5 * dt) * dt, self.velocity(t + dt))
+    }
+
     /// Velocity at time t, m/s.
     pub fn velocity(&self, t: Real) -> Vec3 {
         match self {
@@ -299,8 +306,7 @@ impl Structure {
 
     /// Moves the reference point over one step (midpoint velocity).
     pub fn advance(&mut self, t: Real, dt: Real) {
-        self.position += self.motion.velocity(t + 0.5 * dt) * dt;
-        self.velocity = self.motion.velocity(t + dt);
+        (self.position, self.velocity) = self.motion.advanced(self.position, t, dt);
     }
 
     /// True when the structure has moved more than half the skin since the candidates were

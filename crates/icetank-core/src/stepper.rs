@@ -1,0 +1,67 @@
+//! One state, several steppers: the [`World`] holds every particle, bond, contact and
+//! structure, and a [`Stepper`] advances it. [`CpuStepper`] is the reference: it calls
+//! [`World::step`]. Other backends (the GPU one in the `icetank-gpu` crate) keep a copy of the
+//! state on their device and leave the world exactly as the steps left it whenever `advance`
+//! returns.
+
+use crate::math::Vec3;
+use crate::world::{EngineError, World};
+
+/// Why a stepper could not advance the world.
+#[derive(Debug, thiserror::Error)]
+pub enum StepperError {
+    /// The state is no longer physical (the guards of [`World::check_guards`]).
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+    /// The world holds something this stepper does not simulate.
+    #[error("the {backend} backend cannot run this case: {what}")]
+    Unsupported { backend: &'static str, what: String },
+    /// The device failed (lost, out of memory, a kernel that would not build).
+    #[error("the {backend} backend failed: {what}")]
+    Device { backend: &'static str, what: String },
+}
+
+/// What one structure felt over the steps of one [`Stepper::advance`]: the sums, step by step
+/// in step order, of its load and contact count (a recorder that averages over a sample
+/// interval adds these).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LoadSums {
+    /// Σ force on the structure, N.
+    pub force: Vec3,
+    /// Σ moment about its reference point, N·m.
+    pub moment: Vec3,
+    /// Σ elements in contact.
+    pub contacts: f64,
+}
+
+/// Advances a world by whole steps Δt.
+pub trait Stepper {
+    /// `cpu` or `gpu`: what `summary.json` and `bench` record.
+    fn backend(&self) -> &'static str;
+    /// Advances `world` by `steps` steps; on return the world holds the state after them.
+    /// Returns the load sums of each structure over those steps.
+    fn advance(&mut self, world: &mut World, steps: u64) -> Result<Vec<LoadSums>, StepperError>;
+}
+
+/// The reference stepper: [`World::step`] on the CPU's threads.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct CpuStepper;
+
+impl Stepper for CpuStepper {
+    fn backend(&self) -> &'static str {
+        "cpu"
+    }
+
+    fn advance(&mut self, world: &mut World, steps: u64) -> Result<Vec<LoadSums>, StepperError> {
+        let mut sums = vec![LoadSums::default(); world.structures.len()];
+        for _ in 0..steps {
+            world.step()?;
+            for (sum, s) in sums.iter_mut().zip(&world.structures) {
+                sum.force += s.load.force;
+                sum.moment += s.load.moment;
+                sum.contacts += s.load.contacts as f64;
+            }
+        }
+        Ok(sums)
+    }
+}

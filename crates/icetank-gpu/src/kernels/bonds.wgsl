@@ -1,0 +1,123 @@
+// Parallel bonds (Potyondy & Cundall 2004; SPEC §2.4, paper eqs. 1–3), one bond per
+// invocation (icetank_core::bonds::BondLaw::update): total normal force, incremental shear,
+// twist and bending rotated into the current frame, dashpots, the stresses of paper eq. 1
+//   σ = F_n/A + |M_b| R̄/I,  τ = |F_s|/A + |M_t| R̄/J,
+// and failure: in tension when σ > σ_b^n, in shear when τ > σ_b^s + μ_b max(0, −F_n/A), in
+// crushing when −F_n/A passes the crushing strength. A failure is appended to `failures`
+// (bond, time, mode, σ, τ, centre) and stops the recording at the end of the step.
+
+const TENSILE: Real = 1.0lf;
+const SHEAR: Real = 2.0lf;
+const CRUSHING: Real = 3.0lf;
+
+fn zero_output(k: u32) {
+    for (var c = 0u; c < 6u; c++) {
+        bond_out[6u * k + c] = 0.0lf;
+    }
+}
+
+@compute @workgroup_size(64)
+fn bonds(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let k = item(gid, groups);
+    if halted() || k >= count(params.n_bonds) || bond_intact[k] == 0u {
+        return;
+    }
+    let ia = bond_pairs[2u * k];
+    let ib = bond_pairs[2u * k + 1u];
+    let pa = position(ia);
+    let pb = position(ib);
+    let ra = radius(ia);
+    let rb = radius(ib);
+    let rest = bond_rest[k];
+    let dt = params.dt;
+    let d = pb - pa;
+    let dist = length3(d);
+    let n = d * (1.0lf / dist);
+    let rbar = params.bond_radius_multiplier * min(ra, rb);
+    let r2 = rbar * rbar;
+    let area = PI * r2;
+    let bend_inertia = 0.25lf * PI * r2 * r2;
+    let polar = 2.0lf * bend_inertia;
+    let per_area = 1.0lf / area;
+    let bend_factor = rbar / bend_inertia;
+    let kn = params.bond_modulus / rest;
+    let ks = kn * params.bond_shear_over_normal;
+    let centre = pa + n * (ra + 0.5lf * (dist - ra - rb));
+    let vrel = (velocity(ib) + cross3(spin(ib), centre - pb)) - (velocity(ia) + cross3(spin(ia), centre - pa));
+    let vn = dot3(vrel, n);
+    let vs = vrel - n * vn;
+    let wrel = spin(ib) - spin(ia);
+    let wt = dot3(wrel, n);
+    let wbend = wrel - n * wt;
+
+    let s = 7u * k;
+    let shear_before = Vec3(bond_state[s], bond_state[s + 1u], bond_state[s + 2u]);
+    let bend_before = Vec3(bond_state[s + 3u], bond_state[s + 4u], bond_state[s + 5u]);
+    let normal_force = kn * area * (dist - rest);
+    let shear_force = project_keep_length(shear_before, n) + vs * (ks * area * dt);
+    let twist_moment = bond_state[s + 6u] + ks * polar * wt * dt;
+    let bend_moment = project_keep_length(bend_before, n) + wbend * (kn * bend_inertia * dt);
+
+    let sigma = normal_force * per_area + length3(bend_moment) * bend_factor;
+    let tau = length3(shear_force) * per_area + abs(twist_moment) * (0.5lf * bend_factor);
+    let compression = max(-normal_force * per_area, 0.0lf);
+    let tau_strength = params.bond_shear_strength + params.bond_friction * compression;
+    let tensile = sigma > params.bond_normal_strength;
+    let sheared = tau > tau_strength;
+    let crushed = compression > params.crushing_strength;
+    if tensile || sheared || crushed {
+        var mode = SHEAR;
+        if crushed {
+            mode = CRUSHING;
+        } else if tensile && (!sheared || sigma / params.bond_normal_strength >= tau / tau_strength) {
+            mode = TENSILE;
+        }
+        bond_intact[k] = 0u;
+        zero_output(k);
+        let slot = atomicAdd(&ctl.failures, 1u);
+        if slot < count(params.failure_capacity) {
+            let f = 8u * slot;
+            failures[f] = f64(k);
+            failures[f + 1u] = clock[0];
+            failures[f + 2u] = mode;
+            failures[f + 3u] = sigma;
+            failures[f + 4u] = tau;
+            failures[f + 5u] = centre.x;
+            failures[f + 6u] = centre.y;
+            failures[f + 7u] = centre.z;
+        }
+        atomicStore(&ctl.pending, 1u);
+        return;
+    }
+
+    var damp_n = 0.0lf;
+    var damp_s = ZERO3;
+    var damp_t = 0.0lf;
+    var damp_b = ZERO3;
+    if params.bond_damping_ratio > 0.0lf {
+        let z2 = 2.0lf * params.bond_damping_ratio;
+        let m = pair_inertia(ia, ib);
+        let cn = z2 * sqrt(m.x * kn * area);
+        let cb = z2 * sqrt(m.y * kn * bend_inertia);
+        damp_n = cn * vn;
+        damp_s = vs * (cn * params.bond_shear_ratio);
+        damp_t = cb * params.bond_twist_ratio * wt;
+        damp_b = wbend * cb;
+    }
+    let shear_total = shear_force + damp_s;
+    let force_on_a = n * (normal_force + damp_n) + shear_total;
+    let torque_on_a = cross3(centre - pa, shear_total) + n * (twist_moment + damp_t) + bend_moment + damp_b;
+    bond_state[s] = shear_force.x;
+    bond_state[s + 1u] = shear_force.y;
+    bond_state[s + 2u] = shear_force.z;
+    bond_state[s + 3u] = bend_moment.x;
+    bond_state[s + 4u] = bend_moment.y;
+    bond_state[s + 5u] = bend_moment.z;
+    bond_state[s + 6u] = twist_moment;
+    bond_out[6u * k] = force_on_a.x;
+    bond_out[6u * k + 1u] = force_on_a.y;
+    bond_out[6u * k + 2u] = force_on_a.z;
+    bond_out[6u * k + 3u] = torque_on_a.x;
+    bond_out[6u * k + 4u] = torque_on_a.y;
+    bond_out[6u * k + 5u] = torque_on_a.z;
+}

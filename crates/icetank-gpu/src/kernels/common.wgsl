@@ -1,0 +1,244 @@
+// Prepended to every kernel of the GPU stepper. The scalar type is chosen here and only here
+// (icetank_core::math::Real on the host).
+alias Real = f64;
+alias Vec3 = vec3<f64>;
+
+const PI: Real = 3.141592653589793lf;
+const ZERO3: Vec3 = vec3<f64>(0.0lf, 0.0lf, 0.0lf);
+
+// ParticleKind, in the order of icetank_core::particles::ParticleKind.
+const FREE: u32 = 0u;
+const CLAMPED: u32 = 1u;
+const PRESCRIBED: u32 = 2u;
+const CRUSHED: u32 = 3u;
+
+// Why the stepper stopped recording (Control.halt).
+const HALT_REBUILD: u32 = 1u; // something moved half the skin: the host rebuilds the lists
+const HALT_BROKEN: u32 = 2u; // a bond failed: its pair joins the contact list
+
+// Every constant of the step, written by the host once per batch. Counts are stored as Real so
+// that the struct has one alignment; they are exact integers.
+struct Params {
+    dt: Real,
+    gravity_x: Real,
+    gravity_y: Real,
+    gravity_z: Real,
+    background_damping: Real,
+    n_particles: Real,
+    n_bonds: Real,
+    n_contacts: Real,
+    n_planes: Real,
+    failure_capacity: Real,
+    half_skin: Real,
+    // The bond law (icetank_core::bonds::BondLaw).
+    bond_modulus: Real,
+    bond_normal_strength: Real,
+    bond_shear_strength: Real,
+    bond_friction: Real,
+    bond_radius_multiplier: Real,
+    bond_damping_ratio: Real,
+    bond_shear_over_normal: Real,
+    bond_shear_ratio: Real,
+    bond_twist_ratio: Real,
+    crushing_strength: Real,
+    // The contact material: E_p π, ν, ζ(e), μ.
+    contact_modulus_pi: Real,
+    contact_poisson: Real,
+    contact_damping_ratio: Real,
+    contact_friction: Real,
+    // Water (icetank_core::water::Water), has_water = 0 or 1, and its products as the host
+    // computes them: ρ_w g, −½ ρ_w C_dh, −½ ρ_w C_dv, −½ C_r ρ_w.
+    has_water: Real,
+    water_level: Real,
+    water_current_x: Real,
+    water_current_y: Real,
+    water_current_z: Real,
+    water_weight: Real,
+    water_drag_h: Real,
+    water_drag_v: Real,
+    water_drag_r: Real,
+};
+
+struct Control {
+    halt: atomic<u32>,
+    pending: atomic<u32>,
+    step: u32,
+    failures: atomic<u32>,
+};
+
+fn count(x: Real) -> u32 {
+    return u32(x);
+}
+
+// The products in the order glam evaluates them on the host, so that both backends round the
+// same way (only a fused multiply–add the driver may form differs).
+fn dot3(a: Vec3, b: Vec3) -> Real {
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+
+fn cross3(a: Vec3, b: Vec3) -> Vec3 {
+    return Vec3(a.y * b.z - b.y * a.z, a.z * b.x - b.z * a.x, a.x * b.y - b.x * a.y);
+}
+
+fn length3(a: Vec3) -> Real {
+    return sqrt(dot3(a, a));
+}
+
+// icetank_core::math::project_keep_length: a stored tangential vector rotated into the plane
+// normal to n, keeping its length (SPEC §2.3, §2.4).
+fn project_keep_length(v: Vec3, n: Vec3) -> Vec3 {
+    let len2 = dot3(v, v);
+    if len2 == 0.0lf {
+        return v;
+    }
+    let p = v - n * dot3(v, n);
+    let plen2 = dot3(p, p);
+    if plen2 == 0.0lf {
+        return ZERO3;
+    }
+    return p * sqrt(len2 / plen2);
+}
+
+// icetank_core::contact::effective_mass with the infinite mass of a body that is not free
+// expressed by which side is free.
+fn effective_mass(ma: Real, mb: Real) -> Real {
+    return ma * mb / (ma + mb);
+}
+
+// The step's buffers, one bind group shared by every pass (the host's layout in
+// stepper.rs lists the same bindings). Per-element vectors are packed: state holds x, v, ω
+// (9 per element), load holds F, M (6), props holds R, m, I, V (4).
+@group(0) @binding(0) var<storage, read_write> params: Params;
+@group(0) @binding(1) var<storage, read_write> ctl: Control;
+@group(0) @binding(2) var<storage, read_write> clock: array<Real>;
+@group(0) @binding(3) var<storage, read_write> state: array<Real>;
+@group(0) @binding(4) var<storage, read_write> load: array<Real>;
+@group(0) @binding(5) var<storage, read_write> applied: array<Real>;
+@group(0) @binding(6) var<storage, read_write> props: array<Real>;
+@group(0) @binding(7) var<storage, read_write> kinds: array<u32>;
+@group(0) @binding(8) var<storage, read_write> reference: array<Real>;
+@group(0) @binding(9) var<storage, read_write> bond_pairs: array<u32>;
+@group(0) @binding(10) var<storage, read_write> bond_rest: array<Real>;
+@group(0) @binding(11) var<storage, read_write> bond_state: array<Real>;
+@group(0) @binding(12) var<storage, read_write> bond_intact: array<u32>;
+@group(0) @binding(13) var<storage, read_write> bond_out: array<Real>;
+@group(0) @binding(14) var<storage, read_write> failures: array<Real>;
+@group(0) @binding(15) var<storage, read_write> bond_inc_start: array<u32>;
+@group(0) @binding(16) var<storage, read_write> bond_inc: array<u32>;
+@group(0) @binding(17) var<storage, read_write> contact_pairs: array<u32>;
+@group(0) @binding(18) var<storage, read_write> contact_hist: array<Real>;
+@group(0) @binding(19) var<storage, read_write> contact_out: array<Real>;
+@group(0) @binding(20) var<storage, read_write> contact_inc_start: array<u32>;
+@group(0) @binding(21) var<storage, read_write> contact_inc: array<u32>;
+@group(0) @binding(22) var<storage, read_write> planes: array<Real>;
+@group(0) @binding(23) var<storage, read_write> plane_springs: array<Real>;
+// Structures (mesh.wgsl lays them out).
+@group(0) @binding(24) var<storage, read_write> mesh_topo: array<u32>;
+@group(0) @binding(25) var<storage, read_write> mesh_geom: array<Real>;
+@group(0) @binding(26) var<storage, read_write> mesh_dyn: array<Real>;
+@group(0) @binding(27) var<storage, read_write> mesh_motion: array<Real>;
+
+// Workgroups are laid out in two dimensions when one would pass the device's limit.
+const WORKGROUP: u32 = 64u;
+
+fn item(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
+    return gid.x + gid.y * groups.x * WORKGROUP;
+}
+
+fn halted() -> bool {
+    return atomicLoad(&ctl.halt) != 0u;
+}
+
+fn position(i: u32) -> Vec3 {
+    return Vec3(state[9u * i], state[9u * i + 1u], state[9u * i + 2u]);
+}
+
+fn velocity(i: u32) -> Vec3 {
+    return Vec3(state[9u * i + 3u], state[9u * i + 4u], state[9u * i + 5u]);
+}
+
+fn spin(i: u32) -> Vec3 {
+    return Vec3(state[9u * i + 6u], state[9u * i + 7u], state[9u * i + 8u]);
+}
+
+fn radius(i: u32) -> Real {
+    return props[4u * i];
+}
+
+fn mass(i: u32) -> Real {
+    return props[4u * i + 1u];
+}
+
+fn inertia(i: u32) -> Real {
+    return props[4u * i + 2u];
+}
+
+fn volume(i: u32) -> Real {
+    return props[4u * i + 3u];
+}
+
+// World::pair_inertia: the effective mass and moment of inertia of a pair as its dashpots see
+// them; an element that is not free has infinite mass, and a pair of which neither is free
+// uses both elements' own.
+fn pair_inertia(i: u32, j: u32) -> vec2<f64> {
+    let fi = kinds[i] == FREE;
+    let fj = kinds[j] == FREE;
+    if fi && !fj {
+        return vec2<f64>(mass(i), inertia(i));
+    }
+    if fj && !fi {
+        return vec2<f64>(mass(j), inertia(j));
+    }
+    return vec2<f64>(effective_mass(mass(i), mass(j)), effective_mass(inertia(i), inertia(j)));
+}
+
+// The one contact law (icetank_core::contact::ContactLaw::force, SPEC §2.3, paper eq. 9):
+// F_n = max(0, k_n (δ − δ_p) + c_n δ̇) capped at the crushing force F_y, and the incremental
+// tangential spring rotated into the contact plane and capped at μ F_n.
+struct ContactResult {
+    force: Vec3,
+    normal_force: Real,
+    spring: Vec3,
+    crushed: Real,
+};
+
+fn contact_law(
+    kn: Real,
+    poisson: Real,
+    zeta: Real,
+    friction: Real,
+    crushing_force: Real,
+    overlap: Real,
+    normal: Vec3,
+    relative_velocity: Vec3,
+    spring_before: Vec3,
+    effective: Real,
+    dt: Real,
+    crushed_before: Real,
+) -> ContactResult {
+    let ks = kn / (2.0lf * (1.0lf + poisson));
+    let vn = dot3(relative_velocity, normal);
+    let overlap_rate = -vn;
+    let compression = overlap - crushed_before;
+    var normal_force = 0.0lf;
+    var crushed = crushed_before;
+    if compression > 0.0lf {
+        let trial = kn * compression;
+        if trial > crushing_force {
+            crushed = overlap - crushing_force / kn;
+            normal_force = crushing_force;
+        } else {
+            let damping = 2.0lf * zeta * sqrt(effective * kn);
+            normal_force = clamp(trial + damping * overlap_rate, 0.0lf, crushing_force);
+        }
+    }
+    let vt = relative_velocity - normal * vn;
+    let before = project_keep_length(spring_before, normal);
+    var spring = before - vt * (ks * dt);
+    let cap = friction * normal_force;
+    let len2 = dot3(spring, spring);
+    if len2 > cap * cap && len2 > 0.0lf {
+        spring = spring * (cap / sqrt(len2));
+    }
+    return ContactResult(normal * normal_force + spring, normal_force, spring, crushed);
+}

@@ -1,0 +1,73 @@
+// Velocity Verlet (SPEC §2.7): the half kick and drift that open a step, the half kick that
+// closes it, and the step's clock (World::kick_and_drift, World::kick).
+
+@compute @workgroup_size(64)
+fn kick_drift(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = item(gid, groups);
+    if halted() || i >= count(params.n_particles) {
+        return;
+    }
+    let half = 0.5lf * params.dt;
+    let dt = params.dt;
+    var x = position(i);
+    var v = velocity(i);
+    var w = spin(i);
+    let kind = kinds[i];
+    if kind == FREE {
+        let f = Vec3(load[6u * i], load[6u * i + 1u], load[6u * i + 2u]);
+        let t = Vec3(load[6u * i + 3u], load[6u * i + 4u], load[6u * i + 5u]);
+        v = v + f * (half / mass(i));
+        w = w + t * (half / inertia(i));
+        x = x + v * dt;
+    } else if kind == PRESCRIBED {
+        x = x + v * dt;
+    } else {
+        v = ZERO3;
+        w = ZERO3;
+    }
+    let s = 9u * i;
+    state[s] = x.x;
+    state[s + 1u] = x.y;
+    state[s + 2u] = x.z;
+    state[s + 3u] = v.x;
+    state[s + 4u] = v.y;
+    state[s + 5u] = v.z;
+    state[s + 6u] = w.x;
+    state[s + 7u] = w.y;
+    state[s + 8u] = w.z;
+}
+
+@compute @workgroup_size(64)
+fn kick(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = item(gid, groups);
+    if halted() || i >= count(params.n_particles) || kinds[i] != FREE {
+        return;
+    }
+    let half = 0.5lf * params.dt;
+    let f = Vec3(load[6u * i], load[6u * i + 1u], load[6u * i + 2u]);
+    let t = Vec3(load[6u * i + 3u], load[6u * i + 4u], load[6u * i + 5u]);
+    let v = velocity(i) + f * (half / mass(i));
+    let w = spin(i) + t * (half / inertia(i));
+    let s = 9u * i;
+    state[s + 3u] = v.x;
+    state[s + 4u] = v.y;
+    state[s + 5u] = v.z;
+    state[s + 6u] = w.x;
+    state[s + 7u] = w.y;
+    state[s + 8u] = w.z;
+}
+
+// One invocation: the step is over. A bond that failed in it stops the recording here, so
+// that the host adds its pair to the contact list before the next step.
+@compute @workgroup_size(1)
+fn end_of_step() {
+    if halted() {
+        return;
+    }
+    clock[0] = clock[0] + params.dt;
+    ctl.step = ctl.step + 1u;
+    if atomicLoad(&ctl.pending) != 0u {
+        atomicStore(&ctl.pending, 0u);
+        atomicStore(&ctl.halt, HALT_BROKEN);
+    }
+}

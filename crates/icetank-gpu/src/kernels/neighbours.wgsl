@@ -1,0 +1,16 @@
+// The Verlet-list trigger (World::update_neighbours): once any element has moved half the
+// skin since the lists were built, or its position is no longer finite, the recording stops
+// after the drift and the host rebuilds the lists.
+
+@compute @workgroup_size(64)
+fn watch(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = item(gid, groups);
+    if halted() || i >= count(params.n_particles) {
+        return;
+    }
+    let d = position(i) - Vec3(reference[3u * i], reference[3u * i + 1u], reference[3u * i + 2u]);
+    let moved = sqrt(dot3(d, d));
+    if !(moved <= params.half_skin) {
+        atomicStore(&ctl.halt, HALT_REBUILD);
+    }
+}

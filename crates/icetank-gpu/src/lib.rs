@@ -1,0 +1,31 @@
+//! # icetank-gpu
+//!
+//! The GPU stepper of the numerical ice tank: the step of [`icetank_core::World`] in wgpu
+//! compute shaders, in 64-bit floats, on any Vulkan adapter with `SHADER_F64` (NVIDIA and AMD
+//! GPUs; Mesa's lavapipe without one). It is the same physics as the CPU engine, pass for pass,
+//! each kernel a `.wgsl` file in `src/kernels/` beside this crate's Rust, citing what it
+//! implements; the CPU code stays the reference and the tests hold the kernels to it.
+//!
+//! ## What runs where
+//! On the GPU, every step: the half kick and drift, the sphere–sphere contact pass, the bond
+//! pass with failure, the per-element gather of gravity, applied loads, bonds, contacts, the
+//! tank's planes and the water, the second half kick, and the Verlet-list trigger.
+//! On the host, only at events: the neighbour-list rebuild (when anything has moved half the
+//! skin) and the bookkeeping of a bond failure (its pair joins the contact list). At each
+//! event the recording stops, the state comes back, the host acts, and the state goes up again.
+//!
+//! ## Not yet on the GPU (refused with a message)
+//! Structures (sphere–mesh contacts and their loads), crushing, the energy budget
+//! (`World::energy` does not advance) and the neighbour build itself.
+//!
+//! ## Determinism
+//! No floating-point atomics: every element gathers its own entries in a fixed order, bond
+//! failures are sorted by bond on the host. A run is bit-identical from run to run on one
+//! device; it differs from the CPU at the rounding level (a fused multiply–add the driver may
+//! form, the water's arc cosine).
+
+pub mod device;
+pub mod stepper;
+
+pub use device::{AdapterReport, Gpu, GpuError, adapters};
+pub use stepper::GpuStepper;

@@ -1,0 +1,926 @@
+//! The GPU stepper: the world's state in device buffers, the passes of the step recorded as
+//! compute dispatches, many steps per submission.
+//!
+//! Data flow of [`GpuStepper::advance`]: the world goes up whole; batches of steps are
+//! recorded and submitted, each ending with a read of the small control block (how many
+//! steps ran, why the recording stopped); at an event (lists to rebuild, a bond failed) the
+//! state comes down, the host does what the CPU step would, and the state goes up again; at
+//! the end the state comes down whole and the host runs the step's guards.
+
+use crate::device::Gpu;
+use bytemuck::{Pod, Zeroable};
+use icetank_core::bonds::{BondBreak, BondOutput, BondState, BreakMode};
+use icetank_core::contact::damping_ratio_for_restitution;
+use icetank_core::math::GRAVITY;
+use icetank_core::particles::ParticleKind;
+use icetank_core::stepper::{LoadSums, Stepper, StepperError};
+use icetank_core::structures::{MeshForce, StructureLoad};
+use icetank_core::{Real, Vec3, World};
+use std::f64::consts::PI;
+
+/// Steps recorded into one submission at most: the host reads the control block once per
+/// batch, so this bounds how long it waits before it learns of an event.
+const BATCH: u64 = 256;
+/// Workgroup size of every per-item kernel (WORKGROUP in common.wgsl).
+const WORKGROUP: u32 = 64;
+/// Largest workgroup count per dimension the WebGPU limits guarantee.
+const MAX_GROUPS: u32 = 65_535;
+
+const HALT_REBUILD: u32 = 1;
+const HALT_BROKEN: u32 = 2;
+/// Floats per failure record (bonds.wgsl).
+const FAILURE_FIELDS: usize = 8;
+
+/// The constants of the step, field for field the `Params` of common.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+struct Params {
+    dt: f64,
+    gravity: [f64; 3],
+    background_damping: f64,
+    n_particles: f64,
+    n_bonds: f64,
+    n_contacts: f64,
+    n_planes: f64,
+    failure_capacity: f64,
+    half_skin: f64,
+    bond_modulus: f64,
+    bond_normal_strength: f64,
+    bond_shear_strength: f64,
+    bond_friction: f64,
+    bond_radius_multiplier: f64,
+    bond_damping_ratio: f64,
+    bond_shear_over_normal: f64,
+    bond_shear_ratio: f64,
+    bond_twist_ratio: f64,
+    crushing_strength: f64,
+    contact_modulus_pi: f64,
+    contact_poisson: f64,
+    contact_damping_ratio: f64,
+    contact_friction: f64,
+    has_water: f64,
+    water_level: f64,
+    water_current: [f64; 3],
+    water_weight: f64,
+    water_drag_h: f64,
+    water_drag_v: f64,
+    water_drag_r: f64,
+}
+
+/// The control block of common.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+struct Control {
+    halt: u32,
+    pending: u32,
+    step: u32,
+    failures: u32,
+}
+
+/// Every buffer of the step, in binding order (common.wgsl).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Slot {
+    Params,
+    Control,
+    Clock,
+    State,
+    Load,
+    External,
+    Props,
+    Kinds,
+    Reference,
+    BondPairs,
+    BondRest,
+    BondState,
+    BondIntact,
+    BondOut,
+    Failures,
+    BondIncStart,
+    BondInc,
+    ContactPairs,
+    ContactHist,
+    ContactOut,
+    ContactIncStart,
+    ContactInc,
+    Planes,
+    PlaneSprings,
+    MeshTopo,
+    MeshGeom,
+    MeshDyn,
+    MeshMotion,
+}
+
+const SLOTS: usize = 28;
+
+/// The passes, each a kernel of its own `.wgsl` file.
+#[derive(Clone, Copy, Debug)]
+enum Pass {
+    KickDrift,
+    Watch,
+    Contacts,
+    Bonds,
+    Gather,
+    Kick,
+    EndOfStep,
+    Mesh,
+    MeshApply,
+    MeshLoad,
+}
+
+const PASSES: [(Pass, &str, &str); 10] = [
+    (Pass::KickDrift, "integrate", "kick_drift"),
+    (Pass::Watch, "neighbours", "watch"),
+    (Pass::Contacts, "contacts", "contacts"),
+    (Pass::Bonds, "bonds", "bonds"),
+    (Pass::Gather, "gather", "gather"),
+    (Pass::Kick, "integrate", "kick"),
+    (Pass::EndOfStep, "integrate", "end_of_step"),
+    (Pass::Mesh, "mesh", "mesh"),
+    (Pass::MeshApply, "mesh", "mesh_apply"),
+    (Pass::MeshLoad, "mesh", "mesh_load"),
+];
+
+fn kernel_source(file: &str) -> String {
+    let body = match file {
+        "integrate" => include_str!("kernels/integrate.wgsl"),
+        "neighbours" => include_str!("kernels/neighbours.wgsl"),
+        "contacts" => include_str!("kernels/contacts.wgsl"),
+        "bonds" => include_str!("kernels/bonds.wgsl"),
+        "gather" => include_str!("kernels/gather.wgsl"),
+        "mesh" => include_str!("kernels/mesh.wgsl"),
+        other => unreachable!("no kernel file {other}"),
+    };
+    format!("{}\n{}", include_str!("kernels/common.wgsl"), body)
+}
+
+/// How many items each pass runs over.
+#[derive(Clone, Copy, Debug, Default)]
+struct Sizes {
+    particles: u32,
+    bonds: u32,
+    contacts: u32,
+    structures: u32,
+    /// Candidate spheres of all structures.
+    candidates: u32,
+}
+
+/// Advances a [`World`] on the GPU. Pipelines are built once; buffers follow the world's size.
+pub struct GpuStepper {
+    gpu: Gpu,
+    layout: wgpu::BindGroupLayout,
+    pipelines: Vec<wgpu::ComputePipeline>,
+    buffers: Vec<wgpu::Buffer>,
+    bind_group: Option<wgpu::BindGroup>,
+    /// Items of the passes.
+    sizes: Sizes,
+    failure_capacity: usize,
+}
+
+impl std::fmt::Debug for GpuStepper {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "GpuStepper({})", self.gpu.adapter)
+    }
+}
+
+fn device_error(what: impl std::fmt::Display) -> StepperError {
+    StepperError::Device { backend: "gpu", what: what.to_string() }
+}
+
+impl GpuStepper {
+    /// Builds the kernels on `gpu` (a kernel that does not compile is an error here, not at the
+    /// first step).
+    pub fn new(gpu: Gpu) -> Result<Self, StepperError> {
+        let device = &gpu.device;
+        let entries: Vec<wgpu::BindGroupLayoutEntry> = (0..SLOTS as u32)
+            .map(|binding| wgpu::BindGroupLayoutEntry {
+                binding,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Storage { read_only: false },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            })
+            .collect();
+        let layout = device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("step"), entries: &entries });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("step"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let mut modules = std::collections::BTreeMap::new();
+        let mut pipelines = Vec::new();
+        for (_, file, entry) in PASSES {
+            let module = modules.entry(file).or_insert_with(|| {
+                device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some(file),
+                    source: wgpu::ShaderSource::Wgsl(kernel_source(file).into()),
+                })
+            });
+            pipelines.push(device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&pipeline_layout),
+                module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            }));
+        }
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(device_error(format!("a kernel did not build: {e}")));
+        }
+        Ok(GpuStepper {
+            gpu,
+            layout,
+            pipelines,
+            buffers: Vec::new(),
+            bind_group: None,
+            sizes: Sizes::default(),
+            failure_capacity: 0,
+        })
+    }
+
+    /// The adapter the stepper runs on.
+    pub fn adapter(&self) -> &crate::AdapterReport {
+        &self.gpu.adapter
+    }
+
+    /// What this stepper cannot simulate in `world`, if anything.
+    pub fn unsupported(world: &World) -> Option<String> {
+        if world.material.crushing_strength.is_some() {
+            return Some("its ice crushes (ice.crushing_strength), and crushing is not on the GPU yet".into());
+        }
+        None
+    }
+
+    /// Device memory the state of `world` takes, bytes.
+    pub fn memory_needed(world: &World) -> u64 {
+        upload_data(world, failure_capacity(world)).iter().map(|d| d.len().max(16) as u64).sum()
+    }
+
+    fn upload(&mut self, world: &World) -> Result<(), StepperError> {
+        let capacity = failure_capacity(world);
+        let data = upload_data(world, capacity);
+        if let Some((slot, d)) = data.iter().enumerate().find(|(_, d)| d.len() as u64 > self.gpu.max_buffer) {
+            return Err(device_error(format!(
+                "buffer {:?} needs {} bytes, more than the {} the device binds",
+                slot,
+                d.len(),
+                self.gpu.max_buffer
+            )));
+        }
+        let device = &self.gpu.device;
+        let fits = self.buffers.len() == SLOTS && self.buffers.iter().zip(&data).all(|(b, d)| b.size() >= padded(d));
+        if !fits {
+            self.buffers = data
+                .iter()
+                .enumerate()
+                .map(|(k, d)| {
+                    device.create_buffer(&wgpu::BufferDescriptor {
+                        label: Some(&format!("{:?}", slot_of(k))),
+                        size: padded(d) + padded(d) / 4 / 16 * 16,
+                        usage: wgpu::BufferUsages::STORAGE
+                            | wgpu::BufferUsages::COPY_DST
+                            | wgpu::BufferUsages::COPY_SRC,
+                        mapped_at_creation: false,
+                    })
+                })
+                .collect();
+            let entries: Vec<wgpu::BindGroupEntry> = self
+                .buffers
+                .iter()
+                .enumerate()
+                .map(|(k, b)| wgpu::BindGroupEntry { binding: k as u32, resource: b.as_entire_binding() })
+                .collect();
+            self.bind_group = Some(device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("step"),
+                layout: &self.layout,
+                entries: &entries,
+            }));
+        }
+        for (b, d) in self.buffers.iter().zip(&data) {
+            if !d.is_empty() {
+                self.gpu.queue.write_buffer(b, 0, d);
+            }
+        }
+        self.sizes = Sizes {
+            particles: world.particles.len() as u32,
+            bonds: world.bonds.len() as u32,
+            contacts: world.neighbours.contacts.len() as u32,
+            structures: world.structures.len() as u32,
+            candidates: world.structures.iter().map(|s| s.candidates.active.len() as u32).sum(),
+        };
+        self.failure_capacity = capacity;
+        Ok(())
+    }
+
+    /// Copies the listed buffers back, each as bytes of its live length.
+    fn read(&self, slots: &[(Slot, usize)]) -> Result<Vec<Vec<u8>>, StepperError> {
+        let device = &self.gpu.device;
+        let total: u64 = slots.iter().map(|&(_, len)| padded_len(len)).sum();
+        if total == 0 {
+            return Ok(slots.iter().map(|_| Vec::new()).collect());
+        }
+        let staging = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("read back"),
+            size: total,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = device.create_command_encoder(&Default::default());
+        let mut offset = 0;
+        for &(slot, len) in slots {
+            if len > 0 {
+                encoder.copy_buffer_to_buffer(&self.buffers[slot as usize], 0, &staging, offset, padded_len(len));
+            }
+            offset += padded_len(len);
+        }
+        self.gpu.queue.submit([encoder.finish()]);
+        staging.slice(..).map_async(wgpu::MapMode::Read, |_| {});
+        device.poll(wgpu::PollType::wait_indefinitely()).map_err(device_error)?;
+        let view = staging.slice(..).get_mapped_range().map_err(device_error)?;
+        let mut out = Vec::new();
+        let mut offset = 0;
+        for &(_, len) in slots {
+            out.push(view[offset as usize..offset as usize + len].to_vec());
+            offset += padded_len(len);
+        }
+        Ok(out)
+    }
+
+    /// Brings the whole dynamic state down into `world`.
+    fn download(&self, world: &mut World) -> Result<(), StepperError> {
+        let n = world.particles.len();
+        let nb = world.bonds.len();
+        let nc = world.neighbours.contacts.len();
+        let np = world.planes.len();
+        let f = 8;
+        let got = self.read(&[
+            (Slot::State, 9 * n * f),
+            (Slot::Load, 6 * n * f),
+            (Slot::BondState, 7 * nb * f),
+            (Slot::BondIntact, nb * 4),
+            (Slot::BondOut, 6 * nb * f),
+            (Slot::ContactHist, 4 * nc * f),
+            (Slot::ContactOut, 6 * nc * f),
+            (Slot::PlaneSprings, 3 * n * np * f),
+            (Slot::MeshDyn, world.structures.iter().map(|s| 16 * s.candidates.active.len()).sum::<usize>() * f),
+        ])?;
+        let reals = |k: usize| -> Vec<f64> { bytemuck::pod_collect_to_vec(&got[k]) };
+        let vec3 = |v: &[f64], i: usize| Vec3::new(v[i], v[i + 1], v[i + 2]);
+        let (state, load) = (reals(0), reals(1));
+        let p = &mut world.particles;
+        for i in 0..n {
+            p.positions[i] = vec3(&state, 9 * i);
+            p.velocities[i] = vec3(&state, 9 * i + 3);
+            p.angular_velocities[i] = vec3(&state, 9 * i + 6);
+            p.forces[i] = vec3(&load, 6 * i);
+            p.torques[i] = vec3(&load, 6 * i + 3);
+        }
+        let (bond_state, intact, bond_out): (Vec<f64>, Vec<u32>, Vec<f64>) =
+            (reals(2), bytemuck::pod_collect_to_vec(&got[3]), reals(4));
+        let b = &mut world.bonds;
+        for k in 0..nb {
+            let s = &bond_state[7 * k..7 * k + 7];
+            b.states[k] = BondState {
+                shear_force: Vec3::new(s[0], s[1], s[2]),
+                bend_moment: Vec3::new(s[3], s[4], s[5]),
+                twist_moment: s[6],
+            };
+            b.intact[k] = intact[k] != 0;
+            b.outputs[k] = BondOutput { force_on_a: vec3(&bond_out, 6 * k), torque_on_a: vec3(&bond_out, 6 * k + 3) };
+        }
+        let (hist, out) = (reals(5), reals(6));
+        let c = &mut world.neighbours.contacts;
+        for k in 0..nc {
+            c.springs[k] = vec3(&hist, 4 * k);
+            c.crushed[k] = hist[4 * k + 3];
+            c.outputs[k] = BondOutput { force_on_a: vec3(&out, 6 * k), torque_on_a: vec3(&out, 6 * k + 3) };
+        }
+        let springs = reals(7);
+        for (k, s) in world.plane_springs.iter_mut().enumerate() {
+            *s = vec3(&springs, 3 * k);
+        }
+        let dynamic = reals(8);
+        let mut at = 0;
+        for s in &mut world.structures {
+            let a = s.candidates.active.len();
+            let (hist, out) = (&dynamic[at..at + 4 * a], &dynamic[at + 4 * a..at + 16 * a]);
+            at += 16 * a;
+            for k in 0..a {
+                s.candidates.springs[k] = vec3(hist, 4 * k);
+                s.candidates.crushed[k] = hist[4 * k + 3];
+                let o = &out[12 * k..12 * k + 12];
+                s.outputs[k] = MeshForce {
+                    force: vec3(o, 0),
+                    torque: vec3(o, 3),
+                    moment_on_structure: vec3(o, 6),
+                    normal_force: o[9],
+                    in_contact: o[10] != 0.0,
+                    panel: o[11] as u32,
+                    ..MeshForce::default()
+                };
+            }
+            if let Some(panels) = s.panel_forces.as_mut() {
+                panels.iter_mut().for_each(|p| *p = 0.0);
+                for o in s.outputs.iter().filter(|o| o.in_contact) {
+                    panels[o.panel as usize] += o.normal_force;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Records `full` whole steps (the first one from its contact pass on when `resume`),
+    /// then, when `open_end`, the opening (half kick, drift, list check) of one more; submits
+    /// them and returns the control block and each structure's accumulated and last loads.
+    fn run_batch(
+        &self,
+        full: u64,
+        resume: bool,
+        open_end: bool,
+        motion: &[Vec<f64>],
+    ) -> Result<(Control, Vec<[f64; 14]>), StepperError> {
+        let queue = &self.gpu.queue;
+        queue.write_buffer(&self.buffers[Slot::Control as usize], 0, bytemuck::bytes_of(&Control::default()));
+        let mut kinematics = Vec::new();
+        for m in motion {
+            kinematics.extend_from_slice(&[0.0; 14]);
+            kinematics.extend_from_slice(m);
+            kinematics.resize(kinematics.len().div_ceil(motion_stride()) * motion_stride(), 0.0);
+        }
+        if !kinematics.is_empty() {
+            queue.write_buffer(&self.buffers[Slot::MeshMotion as usize], 0, bytemuck::cast_slice(&kinematics));
+        }
+        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_bind_group(0, self.bind_group.as_ref(), &[]);
+            let z = self.sizes;
+            let with_mesh = z.structures > 0;
+            let mut dispatch = |p: Pass| {
+                let items = match p {
+                    Pass::KickDrift | Pass::Watch | Pass::Gather | Pass::Kick => z.particles,
+                    Pass::Contacts => z.contacts,
+                    Pass::Bonds => z.bonds,
+                    Pass::Mesh => z.candidates,
+                    Pass::MeshApply => z.particles * with_mesh as u32,
+                    Pass::MeshLoad => z.structures,
+                    Pass::EndOfStep => 1,
+                };
+                if items == 0 {
+                    return;
+                }
+                pass.set_pipeline(&self.pipelines[p as usize]);
+                match p {
+                    Pass::EndOfStep => pass.dispatch_workgroups(1, 1, 1),
+                    Pass::MeshLoad => pass.dispatch_workgroups(items, 1, 1),
+                    _ => {
+                        let groups = items.div_ceil(WORKGROUP);
+                        let x = groups.min(MAX_GROUPS);
+                        pass.dispatch_workgroups(x, groups.div_ceil(x), 1);
+                    }
+                }
+            };
+            let tail = [
+                Pass::Contacts,
+                Pass::Bonds,
+                Pass::Gather,
+                Pass::Mesh,
+                Pass::MeshApply,
+                Pass::MeshLoad,
+                Pass::Kick,
+                Pass::EndOfStep,
+            ];
+            for s in 0..full {
+                if !(resume && s == 0) {
+                    dispatch(Pass::KickDrift);
+                    dispatch(Pass::Watch);
+                }
+                for p in tail {
+                    dispatch(p);
+                }
+            }
+            if open_end {
+                dispatch(Pass::KickDrift);
+                dispatch(Pass::Watch);
+            }
+        }
+        queue.submit([encoder.finish()]);
+        let loads_len = if motion.is_empty() { 0 } else { motion.len() * motion_stride() * 8 };
+        let got = self.read(&[(Slot::Control, std::mem::size_of::<Control>()), (Slot::MeshMotion, loads_len)])?;
+        let all: Vec<f64> = bytemuck::pod_collect_to_vec(&got[1]);
+        let loads = (0..motion.len())
+            .map(|s| {
+                let mut l = [0.0; 14];
+                l.copy_from_slice(&all[s * motion_stride()..s * motion_stride() + 14]);
+                l
+            })
+            .collect();
+        Ok((bytemuck::pod_read_unaligned(&got[0]), loads))
+    }
+
+    /// The failures of the step that just ended, in bond order, as the CPU's bond pass logs
+    /// them; their pairs join the contact list.
+    fn take_failures(&self, world: &mut World, count: u32) -> Result<(), StepperError> {
+        let count = count as usize;
+        if count > self.failure_capacity {
+            return Err(device_error(format!(
+                "{count} bonds failed in one step, more than the {} the failure log holds",
+                self.failure_capacity
+            )));
+        }
+        let got = self.read(&[(Slot::Failures, count * FAILURE_FIELDS * 8)])?;
+        let records: Vec<f64> = bytemuck::pod_collect_to_vec(&got[0]);
+        let mut records: Vec<&[f64]> = records.chunks(FAILURE_FIELDS).collect();
+        records.sort_by_key(|r| r[0] as usize);
+        for r in records {
+            let k = r[0] as usize;
+            let (a, b) = (world.bonds.a[k], world.bonds.b[k]);
+            let mode = match r[2] as u32 {
+                1 => BreakMode::Tensile,
+                2 => BreakMode::Shear,
+                _ => BreakMode::Crushing,
+            };
+            world.bonds.intact_count -= 1;
+            world.broken += 1;
+            world.neighbours.contacts.push_broken_bond(a, b);
+            let labels = (world.particles.labels[a as usize], world.particles.labels[b as usize]);
+            world.breaks.push(BondBreak {
+                time: r[1],
+                labels,
+                position: Vec3::new(r[5], r[6], r[7]),
+                mode,
+                normal_stress: r[3],
+                shear_stress: r[4],
+            });
+        }
+        world.neighbours.contacts.rebuild_incidence(world.particles.len());
+        Ok(())
+    }
+}
+
+/// The steps of the next batch: how many whole steps, whether it ends after the opening of
+/// one more (a structure is due a new candidate search then), and each structure's position
+/// and velocity at every step it records, as [`icetank_core::structures::Motion::advanced`]
+/// gives them on the host.
+struct Plan {
+    full: u64,
+    open_end: bool,
+    motion: Vec<Vec<f64>>,
+}
+
+fn plan(world: &World, most: u64, resume: bool) -> Plan {
+    let dt = world.params.dt;
+    let half_skin = 0.5 * world.neighbours.skin;
+    let mut motion = vec![Vec::new(); world.structures.len()];
+    let mut poses: Vec<(Vec3, Vec3)> = world.structures.iter().map(|s| (s.position, s.velocity)).collect();
+    let mut t = world.time;
+    let mut full = 0;
+    while full < most {
+        // A resumed step's structures have moved already.
+        if !(resume && full == 0) {
+            for (s, pose) in world.structures.iter().zip(poses.iter_mut()) {
+                *pose = s.motion.advanced(pose.0, t, dt);
+            }
+            let due = world
+                .structures
+                .iter()
+                .zip(&poses)
+                .any(|(s, pose)| s.candidates.built_at.is_none_or(|at| at.distance(pose.0) > half_skin));
+            if due {
+                for (m, pose) in motion.iter_mut().zip(&poses) {
+                    m.extend(pose.0.to_array().into_iter().chain(pose.1.to_array()));
+                }
+                return Plan { full, open_end: true, motion };
+            }
+        }
+        for (m, pose) in motion.iter_mut().zip(&poses) {
+            m.extend(pose.0.to_array().into_iter().chain(pose.1.to_array()));
+        }
+        t += dt;
+        full += 1;
+    }
+    Plan { full, open_end: false, motion }
+}
+
+/// Floats per structure in mesh_motion: the accumulated and the last load (7 each), then a
+/// position and velocity for every step a batch can record (one more for an open end).
+fn motion_stride() -> usize {
+    14 + 6 * (BATCH as usize + 1)
+}
+
+impl Stepper for GpuStepper {
+    fn backend(&self) -> &'static str {
+        "gpu"
+    }
+
+    fn advance(&mut self, world: &mut World, steps: u64) -> Result<Vec<LoadSums>, StepperError> {
+        if let Some(what) = Self::unsupported(world) {
+            return Err(StepperError::Unsupported { backend: "gpu", what });
+        }
+        if !world.is_prepared() {
+            world.prepare();
+        }
+        self.upload(world)?;
+        let mut sums = vec![LoadSums::default(); world.structures.len()];
+        let mut last: Vec<[f64; 14]> = Vec::new();
+        let mut done = 0;
+        // The current step has had its opening (drift, structure motion) but not its forces.
+        let mut resume = false;
+        while done < steps {
+            let plan = plan(world, (steps - done).min(BATCH), resume);
+            let (control, loads) = self.run_batch(plan.full, resume, plan.open_end, &plan.motion)?;
+            let completed = control.step as u64;
+            // Host-side structures follow the steps that ran (the resumed one moved already).
+            for k in 0..completed {
+                if !(resume && k == 0) {
+                    let t = world.time;
+                    world.structures.iter_mut().for_each(|s| s.advance(t, world.params.dt));
+                }
+                world.time += world.params.dt;
+            }
+            world.steps += completed;
+            done += completed;
+            for (sum, l) in sums.iter_mut().zip(&loads) {
+                sum.force += Vec3::new(l[0], l[1], l[2]);
+                sum.moment += Vec3::new(l[3], l[4], l[5]);
+                sum.contacts += l[6];
+            }
+            if completed > 0 {
+                last = loads;
+            }
+            // A stop after a step's opening (its drift): that step's structures move now, and
+            // the next batch resumes it from its forces.
+            resume = control.halt == HALT_REBUILD || (control.halt == 0 && plan.open_end);
+            if resume {
+                let t = world.time;
+                world.structures.iter_mut().for_each(|s| s.advance(t, world.params.dt));
+            }
+            match control.halt {
+                0 if !plan.open_end => {}
+                0 | HALT_REBUILD => {
+                    self.download(world)?;
+                    if control.halt == HALT_REBUILD {
+                        world.rebuild_neighbours()?;
+                    }
+                    world.update_candidates();
+                    self.upload(world)?;
+                }
+                HALT_BROKEN => {
+                    self.download(world)?;
+                    self.take_failures(world, control.failures)?;
+                    self.upload(world)?;
+                }
+                other => return Err(device_error(format!("the control block reads halt = {other}"))),
+            }
+        }
+        self.download(world)?;
+        for (s, l) in world.structures.iter_mut().zip(&last) {
+            s.load = StructureLoad {
+                force: Vec3::new(l[7], l[8], l[9]),
+                moment: Vec3::new(l[10], l[11], l[12]),
+                contacts: l[13] as u32,
+            };
+        }
+        world.check_guards()?;
+        Ok(sums)
+    }
+}
+
+/// Failure records the log holds per step: a step that breaks more bonds than this is a
+/// blown-up state.
+fn failure_capacity(world: &World) -> usize {
+    (world.bonds.len() / 8).max(1024)
+}
+
+fn slot_of(k: usize) -> Slot {
+    use Slot::*;
+    [
+        Params,
+        Control,
+        Clock,
+        State,
+        Load,
+        External,
+        Props,
+        Kinds,
+        Reference,
+        BondPairs,
+        BondRest,
+        BondState,
+        BondIntact,
+        BondOut,
+        Failures,
+        BondIncStart,
+        BondInc,
+        ContactPairs,
+        ContactHist,
+        ContactOut,
+        ContactIncStart,
+        ContactInc,
+        Planes,
+        PlaneSprings,
+        MeshTopo,
+        MeshGeom,
+        MeshDyn,
+        MeshMotion,
+    ][k]
+}
+
+/// Buffer sizes are multiples of 16 bytes, and never zero (an empty array still binds).
+fn padded(d: &[u8]) -> u64 {
+    padded_len(d.len()).max(16)
+}
+
+fn padded_len(len: usize) -> u64 {
+    (len as u64).div_ceil(16) * 16
+}
+
+fn reals(v: impl IntoIterator<Item = f64>) -> Vec<u8> {
+    bytemuck::cast_slice(&v.into_iter().collect::<Vec<f64>>()).to_vec()
+}
+
+fn words(v: impl IntoIterator<Item = u32>) -> Vec<u8> {
+    bytemuck::cast_slice(&v.into_iter().collect::<Vec<u32>>()).to_vec()
+}
+
+fn flat(v: &[Vec3]) -> impl Iterator<Item = f64> + '_ {
+    v.iter().flat_map(|x| x.to_array())
+}
+
+/// The bytes of every buffer, in slot order.
+fn upload_data(world: &World, failure_capacity: usize) -> Vec<Vec<u8>> {
+    let p = &world.particles;
+    let n = p.len();
+    let b = &world.bonds;
+    let c = &world.neighbours.contacts;
+    let bp = &world.bond_parameters;
+    let m = &world.material;
+    let wp = &world.params;
+    let shear_over_normal = 0.5 / (1.0 + bp.poisson);
+    let water = world.water;
+    let params = Params {
+        dt: wp.dt,
+        gravity: wp.gravity.to_array(),
+        background_damping: wp.background_damping,
+        n_particles: n as f64,
+        n_bonds: b.len() as f64,
+        n_contacts: c.len() as f64,
+        n_planes: world.planes.len() as f64,
+        failure_capacity: failure_capacity as f64,
+        half_skin: 0.5 * world.neighbours.skin,
+        bond_modulus: bp.modulus,
+        bond_normal_strength: bp.normal_strength,
+        bond_shear_strength: bp.shear_strength,
+        bond_friction: bp.friction,
+        bond_radius_multiplier: bp.radius_multiplier,
+        bond_damping_ratio: bp.damping_ratio,
+        bond_shear_over_normal: shear_over_normal,
+        bond_shear_ratio: shear_over_normal.sqrt(),
+        bond_twist_ratio: (1.0 / (1.0 + bp.poisson)).sqrt(),
+        crushing_strength: m.crushing_strength.unwrap_or(f64::MAX),
+        contact_modulus_pi: m.modulus * PI,
+        contact_poisson: m.poisson,
+        contact_damping_ratio: damping_ratio_for_restitution(m.restitution),
+        contact_friction: m.friction,
+        has_water: if water.is_some() { 1.0 } else { 0.0 },
+        water_level: water.map_or(0.0, |w| w.level),
+        water_current: water.map_or([0.0; 3], |w| w.current.to_array()),
+        water_weight: water.map_or(0.0, |w| w.density * GRAVITY),
+        water_drag_h: water.map_or(0.0, |w| -0.5 * w.density * w.drag_horizontal),
+        water_drag_v: water.map_or(0.0, |w| -0.5 * w.density * w.drag_vertical),
+        water_drag_r: water.map_or(0.0, |w| -0.5 * w.drag_rotational * w.density),
+    };
+    let kind = |k: ParticleKind| match k {
+        ParticleKind::Free => 0,
+        ParticleKind::Clamped => 1,
+        ParticleKind::Prescribed => 2,
+        ParticleKind::Crushed => 3,
+    };
+    let pair = |a: &[u32], b: &[u32]| words(a.iter().zip(b).flat_map(|(&x, &y)| [x, y]));
+    let outputs =
+        |o: &[BondOutput]| reals(o.iter().flat_map(|o| [o.force_on_a.to_array(), o.torque_on_a.to_array()]).flatten());
+    let (mesh_topo, mesh_geom, mesh_dyn) = mesh_buffers(world);
+    let reference: Vec<Vec3> = if world.neighbours.reference.len() == n {
+        world.neighbours.reference.clone()
+    } else {
+        vec![Vec3::splat(f64::NAN); n]
+    };
+    vec![
+        bytemuck::bytes_of(&params).to_vec(),
+        bytemuck::bytes_of(&Control::default()).to_vec(),
+        reals([world.time, 0.0]),
+        reals((0..n).flat_map(|i| {
+            [p.positions[i].to_array(), p.velocities[i].to_array(), p.angular_velocities[i].to_array()]
+                .into_iter()
+                .flatten()
+        })),
+        reals((0..n).flat_map(|i| [p.forces[i].to_array(), p.torques[i].to_array()].into_iter().flatten())),
+        reals(flat(&p.external_forces)),
+        reals((0..n).flat_map(|i| [p.radii[i], p.masses[i], p.inertias[i], p.volumes[i]])),
+        words(p.kinds.iter().map(|&k| kind(k))),
+        reals(flat(&reference)),
+        pair(&b.a, &b.b),
+        reals(b.rest_lengths.iter().copied()),
+        reals(b.states.iter().flat_map(|s| {
+            [
+                s.shear_force.x,
+                s.shear_force.y,
+                s.shear_force.z,
+                s.bend_moment.x,
+                s.bend_moment.y,
+                s.bend_moment.z,
+                s.twist_moment,
+            ]
+        })),
+        words(b.intact.iter().map(|&ok| ok as u32)),
+        outputs(&b.outputs),
+        vec![0u8; failure_capacity * FAILURE_FIELDS * 8],
+        words(world.bond_incidence.start.iter().copied()),
+        words(world.bond_incidence.entries.iter().copied()),
+        pair(&c.a, &c.b),
+        reals((0..c.len()).flat_map(|k| [c.springs[k].x, c.springs[k].y, c.springs[k].z, c.crushed[k]])),
+        outputs(&c.outputs),
+        words(incidence_start(&c.incidence.start, n)),
+        words(c.incidence.entries.iter().copied()),
+        reals(
+            world.planes.iter().flat_map(|pl| {
+                [pl.point.x, pl.point.y, pl.point.z, pl.normal.x, pl.normal.y, pl.normal.z, pl.friction]
+            }),
+        ),
+        reals(flat(&world.plane_springs)),
+        mesh_topo,
+        reals(mesh_geom),
+        reals(mesh_dyn),
+        reals(vec![0.0; world.structures.len() * motion_stride()]),
+    ]
+}
+
+/// The structures' meshes and candidates in the layout of mesh.wgsl: a header per structure
+/// of offsets, then the arrays one structure after another.
+fn mesh_buffers(world: &World) -> (Vec<u8>, Vec<f64>, Vec<f64>) {
+    const HEADER: usize = 16;
+    let ns = world.structures.len();
+    let mut topo: Vec<u32> = vec![0; 1 + HEADER * ns];
+    topo[0] = ns as u32;
+    let (mut geom, mut dynamic) = (Vec::new(), Vec::new());
+    for (si, s) in world.structures.iter().enumerate() {
+        let m = &s.mesh;
+        let c = &s.candidates;
+        let mut h = [0u32; HEADER];
+        h[0] = geom.len() as u32;
+        geom.extend(flat(&m.vertices));
+        h[1] = geom.len() as u32;
+        geom.extend(flat(&m.normals));
+        h[15] = geom.len() as u32;
+        geom.push(s.friction);
+        h[2] = topo.len() as u32;
+        topo.extend(m.triangles.iter().flatten());
+        h[3] = topo.len() as u32;
+        topo.extend(m.triangle_edges.iter().flatten());
+        h[4] = topo.len() as u32;
+        topo.extend(m.edge_valence.iter().map(|&v| v as u32));
+        h[5] = topo.len() as u32;
+        topo.extend(m.vertex_valence.iter().map(|&v| v as u32));
+        h[6] = topo.len() as u32;
+        topo.extend(&c.active);
+        h[7] = c.active.len() as u32;
+        h[8] = topo.len() as u32;
+        if c.start.len() == c.active.len() + 1 {
+            topo.extend(&c.start);
+        } else {
+            topo.extend(std::iter::repeat_n(0, c.active.len() + 1));
+        }
+        h[9] = topo.len() as u32;
+        topo.extend(&c.triangles);
+        h[10] = dynamic.len() as u32;
+        for k in 0..c.active.len() {
+            dynamic.extend([c.springs[k].x, c.springs[k].y, c.springs[k].z, c.crushed[k]]);
+        }
+        h[11] = dynamic.len() as u32;
+        for k in 0..c.active.len() {
+            let o = s.outputs.get(k).copied().unwrap_or_default();
+            dynamic.extend(
+                o.force.to_array().into_iter().chain(o.torque.to_array()).chain(o.moment_on_structure.to_array()),
+            );
+            dynamic.extend([o.normal_force, o.in_contact as u32 as f64, o.panel as f64]);
+        }
+        h[12] = m.closed as u32;
+        h[13] = (si * motion_stride() + 14) as u32;
+        h[14] = (si * motion_stride()) as u32;
+        topo[1 + HEADER * si..1 + HEADER * (si + 1)].copy_from_slice(&h);
+    }
+    (words(topo), geom, dynamic)
+}
+
+/// A contact incidence that has never been built (no contacts yet) is all zeros.
+fn incidence_start(start: &[u32], n: usize) -> Vec<u32> {
+    if start.len() == n + 1 { start.to_vec() } else { vec![0; n + 1] }
+}
+
+// The kernels' `Real` (common.wgsl) is the engine's: the buffers hold it as f64.
+const _: fn(Real) -> f64 = |x| x;

@@ -1,0 +1,159 @@
+//! The GPU stepper against the CPU reference on the same worlds.
+
+mod harness;
+
+use icetank_core::bonds::BondParameters;
+use icetank_core::lattice::{add_bonded_sites, hcp_cells};
+use icetank_core::particles::ParticleKind;
+use icetank_core::stepper::{CpuStepper, Stepper};
+use icetank_core::water::Water;
+use icetank_core::{ContactMaterial, Plane, Vec3, World, WorldParameters};
+
+/// A bonded sheet floating on water, clamped at one corner, pressed down at the far edge,
+/// sliding on a floor plane and turning: every pass of the step is busy.
+fn busy_sheet() -> World {
+    let r = 0.005;
+    let bonds = BondParameters {
+        modulus: 7.5e6,
+        poisson: 0.3,
+        normal_strength: 1e9,
+        shear_strength: 1e9,
+        friction: 0.3,
+        radius_multiplier: 1.0,
+        damping_ratio: 0.05,
+    };
+    let material =
+        ContactMaterial { modulus: 7.5e6, poisson: 0.3, friction: 0.3, restitution: 0.5, crushing_strength: None };
+    let params = WorldParameters { dt: 1e-5, skin: 0.2 * r, ..Default::default() };
+    let mut w = World::new(params, bonds, material);
+    let sites = hcp_cells(12, 5, r, 3);
+    add_bonded_sites(&mut w.particles, &mut w.bonds, &sites, r, 3, 920.0, 0.0, Vec3::new(0.0, 0.0, -0.012), 0);
+    w.water = Some(Water { current: Vec3::new(0.02, 0.0, 0.0), ..Water::default() });
+    // A floor the lowest elements just touch.
+    let bottom = w.particles.positions.iter().map(|p| p.z).fold(f64::INFINITY, f64::min) - r;
+    w.planes.push(Plane { point: Vec3::new(0.0, 0.0, bottom + 2e-6), normal: Vec3::Z, friction: 0.4 });
+    let x_max = w.particles.positions.iter().map(|p| p.x).fold(0.0, f64::max);
+    for i in 0..w.particles.len() {
+        let p = w.particles.positions[i];
+        if p.x < 3.0 * r && p.y < 3.0 * r {
+            w.particles.kinds[i] = ParticleKind::Clamped;
+        } else if p.x > x_max - 2.0 * r {
+            w.particles.external_forces[i] = Vec3::new(0.01, 0.0, -0.05);
+        }
+        let s = (i as f64 * 0.7).sin();
+        w.particles.velocities[i] = Vec3::new(0.05, 0.02 * s, 0.01 * s);
+        w.particles.angular_velocities[i] = Vec3::new(0.0, 0.5 * s, 0.2);
+    }
+    w
+}
+
+#[test]
+fn two_thousand_steps_of_a_busy_sheet_agree_with_the_cpu_to_rounding() {
+    let Some(mut gpu) = harness::gpu() else { return };
+    let mut on_cpu = busy_sheet();
+    let mut on_gpu = busy_sheet();
+    harness::run(&mut CpuStepper, &mut on_cpu, 2000, 100);
+    harness::run(&mut gpu, &mut on_gpu, 2000, 100);
+    assert_eq!(on_cpu.steps, on_gpu.steps);
+    assert_eq!(on_cpu.time, on_gpu.time);
+    let p = (&on_cpu.particles, &on_gpu.particles);
+    let moved = p.0.positions.iter().zip(&p.1.positions).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
+    let start = busy_sheet().particles.positions;
+    let travel = (0..p.0.len()).map(|i| p.0.positions[i].distance(start[p.0.labels[i] as usize])).fold(0.0, f64::max);
+    eprintln!("after 2000 steps: largest travel {travel:.3e} m, largest CPU–GPU difference {moved:.3e} m");
+    assert!(travel > 1e-4, "the sheet moves: {travel}");
+    assert!(moved <= 1e-9, "positions differ by {moved:.3e} m");
+    let force_scale = p.0.forces.iter().map(|f| f.length()).fold(0.0, f64::max);
+    let force_diff = p.0.forces.iter().zip(&p.1.forces).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
+    assert!(force_diff <= 1e-6 * force_scale, "forces differ by {force_diff:.3e} N of {force_scale:.3e} N");
+    for k in 0..on_cpu.bonds.len() {
+        let (a, b) = (on_cpu.bonds.states[k], on_gpu.bonds.states[k]);
+        assert!((a.shear_force - b.shear_force).length() <= 1e-6 * force_scale + 1e-12, "bond {k}");
+    }
+    let springs =
+        on_cpu.plane_springs.iter().zip(&on_gpu.plane_springs).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
+    assert!(springs <= 1e-6 * force_scale, "plane springs differ by {springs:.3e} N");
+    assert!(on_cpu.plane_springs.iter().any(|s| s.length() > 0.0), "the floor carries friction");
+}
+
+#[test]
+fn a_gpu_run_repeats_bit_for_bit() {
+    let Some(mut gpu) = harness::gpu() else { return };
+    let (mut a, mut b) = (busy_sheet(), busy_sheet());
+    harness::run(&mut gpu, &mut a, 600, 600);
+    harness::run(&mut gpu, &mut b, 600, 37);
+    for i in 0..a.particles.len() {
+        assert_eq!(a.particles.positions[i], b.particles.positions[i], "element {i}");
+        assert_eq!(a.particles.angular_velocities[i], b.particles.angular_velocities[i]);
+    }
+}
+
+#[test]
+fn every_stepper_names_its_backend() {
+    let names: Vec<&str> = harness::steppers().iter().map(|s| s.backend()).collect();
+    assert_eq!(names[0], "cpu");
+    assert!(names.len() == 1 || names[1] == "gpu");
+}
+
+/// A two-layer sheet on water, clamped on three sides, broken by a cylinder towed at 0.5 m/s.
+fn towed_cylinder() -> World {
+    use icetank_core::structures::{Motion, Structure, shapes};
+    let r = 0.008;
+    let bonds = BondParameters {
+        modulus: 7.5e6,
+        poisson: 0.3,
+        normal_strength: 40e3,
+        shear_strength: 40e3,
+        friction: 0.2,
+        radius_multiplier: 1.0,
+        damping_ratio: 0.05,
+    };
+    let material =
+        ContactMaterial { modulus: 7.5e6, poisson: 0.3, friction: 0.2, restitution: 0.3, crushing_strength: None };
+    let mut w = World::new(WorldParameters { dt: 2e-5, ..Default::default() }, bonds, material);
+    w.water = Some(Water::default());
+    let sites = hcp_cells(25, 8, r, 2);
+    add_bonded_sites(&mut w.particles, &mut w.bonds, &sites, r, 2, 920.0, 0.0, Vec3::new(0.0, 0.0, -0.02), 0);
+    let (x_max, y_max) = w.particles.positions.iter().fold((0.0f64, 0.0f64), |(a, b), p| (a.max(p.x), b.max(p.y)));
+    for i in 0..w.particles.len() {
+        let p = w.particles.positions[i];
+        if p.x > x_max - 3.0 * r || p.y < 3.0 * r || p.y > y_max - 3.0 * r {
+            w.particles.kinds[i] = ParticleKind::Clamped;
+        }
+    }
+    let mesh = shapes::cylinder(0.08, -0.1, 0.1, 48);
+    let motion = Motion::Tow { velocity: Vec3::new(0.5, 0.0, 0.0), start: 0.0, ramp: 0.01 };
+    w.structures.push(Structure::new("cylinder", mesh, Vec3::new(-0.042, 0.5 * y_max, 0.0), motion, 0.15));
+    w
+}
+
+#[test]
+fn a_towed_cylinder_breaking_the_sheet_loads_alike_on_both_backends() {
+    let Some(mut gpu) = harness::gpu() else { return };
+    let (mut on_cpu, mut on_gpu) = (towed_cylinder(), towed_cylinder());
+    let (mut loads_cpu, mut loads_gpu) = (Vec::new(), Vec::new());
+    for _ in 0..30 {
+        loads_cpu.push(CpuStepper.advance(&mut on_cpu, 100).unwrap()[0]);
+        loads_gpu.push(gpu.advance(&mut on_gpu, 100).unwrap()[0]);
+    }
+    eprintln!(
+        "3000 steps: {} bonds broken on the CPU, {} on the GPU; {} neighbour builds",
+        on_cpu.broken, on_gpu.broken, on_gpu.neighbours.builds
+    );
+    assert!(on_cpu.broken > 0, "the cylinder breaks the sheet");
+    let scale = loads_cpu.iter().map(|l| l.force.length()).fold(0.0, f64::max);
+    assert!(scale > 0.0, "the cylinder meets the ice");
+    let worst = loads_cpu.iter().zip(&loads_gpu).map(|(a, b)| (a.force - b.force).length()).fold(0.0, f64::max);
+    eprintln!("load sums: largest {scale:.4e} N·steps, largest CPU–GPU difference {worst:.3e}");
+    assert_eq!(on_cpu.broken, on_gpu.broken);
+    assert!(worst <= 1e-6 * scale, "load sums differ by {worst:.3e} of {scale:.3e}");
+    let moved = on_cpu
+        .particles
+        .positions
+        .iter()
+        .zip(&on_gpu.particles.positions)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f64::max);
+    assert!(moved <= 1e-9, "positions differ by {moved:.3e} m");
+    assert_eq!(on_cpu.structures[0].position, on_gpu.structures[0].position);
+}
