@@ -18,6 +18,9 @@ pub struct BenchArgs {
     warmup: u64,
     #[arg(long)]
     threads: Option<usize>,
+    /// Where the step runs: cpu or gpu (docs/gpu.md).
+    #[arg(long, value_name = "cpu|gpu", default_value = "cpu")]
+    backend: String,
     #[arg(long)]
     json: bool,
 }
@@ -38,14 +41,22 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
     // The process before the problem exists (binary, thread pool): what the elements add is
     // the peak above it.
     let baseline = status_bytes("VmRSS:");
+    let backend = match a.backend.as_str() {
+        "cpu" => icetank_io::case::Backend::Cpu,
+        "gpu" => icetank_io::case::Backend::Gpu,
+        other => return Err(Failure::Input(format!("--backend {other}: give cpu or gpu"))),
+    };
     let (nx, ny) = cells_for(a.particles);
     let mut w = standard_problem(nx, ny);
     let n = w.particles.len();
-    w.run_steps(a.warmup).map_err(|e| Failure::Run(e.to_string()))?;
+    let (mut stepper, gpu) = crate::open_stepper(backend, &w)?;
+    let mut loads = [icetank_core::stepper::LoadSums::default()];
+    let fail = |e: icetank_core::stepper::StepperError| Failure::Run(e.to_string());
+    stepper.advance(&mut w, a.warmup, &mut loads).map_err(fail)?;
     let broken_warm = w.broken;
     w.timings = Default::default();
     let t = Instant::now();
-    w.run_steps(a.steps).map_err(|e| Failure::Run(e.to_string()))?;
+    stepper.advance(&mut w, a.steps, &mut loads).map_err(fail)?;
     let wall = t.elapsed().as_secs_f64();
     let rate = n as f64 * a.steps as f64 / wall;
     let rss = status_bytes("VmHWM:");
@@ -67,6 +78,9 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
         }
         let v = serde_json::json!({
             "particle_steps_per_s": rate,
+            "backend": stepper.backend(),
+            "device": stepper.device(),
+            "device_memory_bytes": gpu.as_ref().map(|g| g.1),
             "threads": threads,
             "n_particles": n,
             "n_bonds": w.bonds.len(),
@@ -85,7 +99,14 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
         crate::output::json(&v)?;
         return Ok(());
     }
-    println!("standard problem: {n} elements ({nx} × {ny} cells × 10), {} bonds, {threads} thread(s)", w.bonds.len());
+    println!(
+        "standard problem: {n} elements ({nx} × {ny} cells × 10), {} bonds, on {}",
+        w.bonds.len(),
+        match &gpu {
+            None => format!("{threads} thread(s)"),
+            Some((adapter, bytes)) => format!("the GPU {adapter}, {:.0} MB of device memory", *bytes as f64 / 1e6),
+        }
+    );
     println!("{} steps after {} warm-up steps in {wall:.2} s: {rate:.4e} particle-steps/s", a.steps, a.warmup);
     println!("broken bonds: {broken_warm} after warm-up, {} at the end", w.broken);
     println!(
@@ -95,6 +116,10 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
         baseline as f64 / 1e6,
         rss as f64 / n as f64
     );
+    if gpu.is_some() {
+        // The phases are the CPU engine's clocks.
+        return Ok(());
+    }
     println!("{:<12} {:>9} {:>7}", "phase", "s", "share");
     for (name, d) in phases {
         println!("{name:<12} {:>9.3} {:>6.1}%", d.as_secs_f64(), 100.0 * d.as_secs_f64() / total.max(1e-12));

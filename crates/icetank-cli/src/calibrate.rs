@@ -49,7 +49,7 @@ pub struct LindqvistArgs {
 pub fn cmd_lindqvist(a: LindqvistArgs) -> CliResult<()> {
     let (inputs, source) = match &a.case {
         Some(path) => {
-            let lc = load_case(path, a.case_args.preset.as_deref(), &a.case_args.sets)?;
+            let lc = load_case(path, a.case_args.preset.as_deref(), &a.case_args.with_backend())?;
             let r = lindqvist_for_case(&lc.case).map_err(|m| Failure::Input(format!("{}: {m}", path.display())))?;
             (r.inputs, r.modulus_source)
         }

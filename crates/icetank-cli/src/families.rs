@@ -90,7 +90,7 @@ pub fn cmd_repeat(a: RepeatArgs) -> CliResult<()> {
         return Err(Failure::Input("--seeds must be at least 1".into()));
     }
     let threads = set_threads(a.threads);
-    let lc = load_case(&a.case, a.case_args.preset.as_deref(), &a.case_args.sets)?;
+    let lc = load_case(&a.case, a.case_args.preset.as_deref(), &a.case_args.with_backend())?;
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-repeat", lc.case.name)));
     std::fs::create_dir_all(&out).map_err(|e| Failure::Run(format!("{}: {e}", out.display())))?;
     let started = std::time::Instant::now();
@@ -177,7 +177,7 @@ pub fn cmd_sweep(a: SweepArgs) -> CliResult<()> {
     let (key, values) =
         lists[0].split_once('=').ok_or_else(|| Failure::Input(format!("--set {}: write key=v1,v2", lists[0])))?;
     let values: Vec<String> = values.split(',').map(|v| v.trim().to_string()).filter(|v| !v.is_empty()).collect();
-    let fixed: Vec<String> = a.case_args.sets.iter().filter(|s| !is_list(s)).cloned().collect();
+    let fixed: Vec<String> = a.case_args.with_backend().into_iter().filter(|s| !is_list(s)).collect();
     let lc = load_case(&a.case, a.case_args.preset.as_deref(), &fixed)?;
     let out = a
         .out

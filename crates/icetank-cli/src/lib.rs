@@ -12,6 +12,7 @@ pub mod output;
 mod validate;
 
 use clap::{Args, Parser, Subcommand};
+use icetank_core::stepper::Stepper;
 use icetank_io::build::{Built, build};
 use icetank_io::case::{LoadedCase, load_case};
 use icetank_io::checkpoint::Interval;
@@ -38,7 +39,7 @@ pub const LONG_VERSION: &str = concat!(
     env!("CARGO_PKG_VERSION"),
     "\ncommit: ",
     env!("ICETANK_GIT_COMMIT"),
-    "\nbackends: cpu\nCPU kernel: scalar f64 (rayon threads)"
+    "\nbackends: cpu, gpu (wgpu on Vulkan, f64 shaders)\nCPU kernel: scalar f64 (rayon threads)"
 );
 
 #[derive(Subcommand)]
@@ -74,6 +75,20 @@ pub struct CaseArgs {
     /// Let a run.dt above the critical time step through.
     #[arg(long)]
     pub force: bool,
+    /// Where the step runs: cpu or gpu (the case key run.backend; docs/gpu.md).
+    #[arg(long, value_name = "cpu|gpu")]
+    pub backend: Option<String>,
+}
+
+impl CaseArgs {
+    /// The overrides, with `--backend` as the last of them (`run.backend`).
+    pub fn with_backend(&self) -> Vec<String> {
+        let mut sets = self.sets.clone();
+        if let Some(b) = &self.backend {
+            sets.push(format!("run.backend=\"{b}\""));
+        }
+        sets
+    }
 }
 
 #[derive(Args)]
@@ -157,6 +172,8 @@ impl From<RunError> for Failure {
     fn from(e: RunError) -> Self {
         match e {
             RunError::Io(e) => e.into(),
+            // No GPU that qualifies, or a case the backend does not simulate: the input's to fix.
+            RunError::Backend(e) => Failure::Input(e),
             e => Failure::Run(e.to_string()),
         }
     }
@@ -234,7 +251,7 @@ pub fn set_threads(threads: Option<usize>) -> usize {
 }
 
 pub fn load(path: &Path, a: &CaseArgs) -> CliResult<(LoadedCase, Built)> {
-    let lc = load_case(path, a.preset.as_deref(), &a.sets)?;
+    let lc = load_case(path, a.preset.as_deref(), &a.with_backend())?;
     let (radius, layers) = icetank_io::build::resolution(&lc.case);
     if let Some(cache) = icetank_io::material::pending_calibration(&lc.case, radius, layers) {
         eprintln!(
@@ -391,18 +408,38 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
 /// steps, the median of five batches of at least 0.2 s each (the first steps cost several
 /// times a steady one; the median keeps one batch slowed by another process from setting the
 /// figure).
-pub(crate) fn steady_step_time(mut w: icetank_core::World) -> CliResult<f64> {
-    let fail = |e: icetank_core::EngineError| Failure::Run(format!("the first steps already fail: {e}"));
+/// The GPU a stepper runs on, and the device memory the world's state takes there, bytes.
+pub(crate) type GpuInfo = (icetank_gpu::AdapterReport, u64);
+
+/// The stepper of `backend` for `world`, with the GPU's adapter and the device memory the
+/// world's state takes on it. A GPU that does not qualify is an input error naming every
+/// adapter found and what it lacks.
+pub(crate) fn open_stepper(
+    backend: icetank_io::case::Backend,
+    world: &icetank_core::World,
+) -> CliResult<(Box<dyn Stepper>, Option<GpuInfo>)> {
+    let stepper = icetank_io::runner::make_stepper(backend).map_err(|e| Failure::Input(e.to_string()))?;
+    if backend == icetank_io::case::Backend::Cpu {
+        return Ok((stepper, None));
+    }
+    let adapter = icetank_gpu::Gpu::open().map_err(|e| Failure::Input(e.to_string()))?.adapter;
+    Ok((stepper, Some((adapter, icetank_gpu::GpuStepper::memory_needed(world)))))
+}
+
+/// Seconds per step of `w` on `stepper`, the median of five timed batches after a warm-up.
+pub(crate) fn steady_step_time(mut w: icetank_core::World, stepper: &mut dyn Stepper) -> CliResult<f64> {
+    let fail = |e: icetank_core::stepper::StepperError| Failure::Run(format!("the first steps already fail: {e}"));
     w.prepare();
-    w.run_steps(30).map_err(fail)?;
+    let mut loads = vec![icetank_core::stepper::LoadSums::default(); w.structures.len()];
+    stepper.advance(&mut w, 30, &mut loads).map_err(fail)?;
     let t = std::time::Instant::now();
-    w.run_steps(10).map_err(fail)?;
+    stepper.advance(&mut w, 10, &mut loads).map_err(fail)?;
     let first = t.elapsed().as_secs_f64() / 10.0;
     let batch = ((0.2 / first.max(1e-9)).ceil() as u64).clamp(10, 100_000);
     let mut times = Vec::new();
     for _ in 0..5 {
         let t = std::time::Instant::now();
-        w.run_steps(batch).map_err(fail)?;
+        stepper.advance(&mut w, batch, &mut loads).map_err(fail)?;
         times.push(t.elapsed().as_secs_f64() / batch as f64);
     }
     times.sort_by(f64::total_cmp);
@@ -411,11 +448,18 @@ pub(crate) fn steady_step_time(mut w: icetank_core::World) -> CliResult<f64> {
 
 fn cmd_check(a: CheckArgs) -> CliResult<()> {
     let (lc, built) = load(&a.case, &a.case_args)?;
-    let per_step = steady_step_time(built.world.clone())?;
+    let backend = lc.case.run.backend;
+    let (mut stepper, gpu) = open_stepper(backend, &built.world)?;
+    let per_step = steady_step_time(built.world.clone(), stepper.as_mut())?;
     let estimate = per_step * built.info.steps as f64;
     let i = &built.info;
     if a.json {
         let mut v = serde_json::to_value(i).map_err(|e| Failure::Run(e.to_string()))?;
+        v["backend"] = serde_json::json!(backend.as_str());
+        if let Some(g) = &gpu {
+            v["gpu"] = serde_json::json!({"adapter": g.0.name, "backend": g.0.backend, "device_type": g.0.device_type,
+                "driver": g.0.driver, "device_memory_bytes": g.1});
+        }
         v["case"] = serde_json::json!(lc.case.name);
         v["preset"] = serde_json::json!(lc.preset);
         v["estimated_run_s"] = serde_json::json!(estimate);
@@ -494,7 +538,16 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
         ),
     }
     println!("  memory        about {:.0} MB", i.memory_bytes as f64 / 1e6);
-    println!("  run time      about {} on {} thread(s)", human_duration(estimate), rayon::current_num_threads());
+    match &gpu {
+        None => {
+            println!("  run time      about {} on {} thread(s)", human_duration(estimate), rayon::current_num_threads())
+        }
+        Some((adapter, bytes)) => {
+            println!("  backend       gpu: {adapter}");
+            println!("  GPU memory    about {:.0} MB for the state", *bytes as f64 / 1e6);
+            println!("  run time      about {} on the GPU", human_duration(estimate));
+        }
+    }
     if let Some(rows) = icetank_io::report::full_scale_inputs(&lc.case) {
         println!(
             "  full scale    λ = {} (Froude–Cauchy: lengths and stresses × λ, speeds and times × √λ)",

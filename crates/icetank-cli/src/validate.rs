@@ -84,6 +84,7 @@ pub fn cmd_validate(a: ValidateArgs) -> CliResult<()> {
             preset: a.preset.clone(),
             sets: suite.sets.iter().chain(&t.sets).chain(&a.sets).cloned().collect(),
             force: false,
+            backend: None,
         };
         let lc = load_case(&t.case, args.preset.as_deref(), &args.sets)?;
         let varied = match &suite.varied {
@@ -268,9 +269,10 @@ fn dry_run(suite: &Suite, planned: &[Planned], reference: &str, json: bool) -> C
         let estimate = if state == "finished" {
             0.0
         } else {
-            let (_, built) = load(&p.case_path, &p.args)?;
+            let (lc, built) = load(&p.case_path, &p.args)?;
             let steps = built.info.steps as f64;
-            steady_step_time(built.world)? * steps
+            let (mut stepper, _) = crate::open_stepper(lc.case.run.backend, &built.world)?;
+            steady_step_time(built.world, stepper.as_mut())? * steps
         };
         total += estimate;
         entries.push((p, state, estimate));

@@ -802,3 +802,95 @@ fn validate_against_lindqvist_uses_the_lindqvist_of_each_case() {
         assert!(t["estimated_s"].as_f64().unwrap() > 0.0);
     }
 }
+
+/// Whether a GPU adapter with 64-bit floats is here; without one the GPU tests are skipped with
+/// a notice, unless ICETANK_REQUIRE_GPU=1 (CI sets it after installing Mesa's lavapipe).
+fn gpu_present() -> bool {
+    match icetank_gpu::Gpu::open() {
+        Ok(_) => true,
+        Err(e) => {
+            if std::env::var("ICETANK_REQUIRE_GPU").is_ok_and(|v| v == "1") {
+                panic!("ICETANK_REQUIRE_GPU=1 but: {e}");
+            }
+            eprintln!("GPU test skipped: {e}");
+            false
+        }
+    }
+}
+
+#[test]
+fn without_a_qualifying_gpu_the_gpu_backend_is_refused_naming_what_was_found() {
+    let out = Command::new(env!("CARGO_BIN_EXE_icetank"))
+        .args(["check", "cases/cssrc/202.toml", "--preset", "smoke", "--backend", "gpu"])
+        .env("VK_ICD_FILENAMES", "/nonexistent.json")
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("64-bit float shaders") && err.contains("mesa-vulkan-drivers") && err.contains("--backend cpu"),
+        "{err}"
+    );
+    let out = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--backend", "tpu"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected `cpu` or `gpu`"));
+}
+
+#[test]
+fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
+    if !gpu_present() {
+        return;
+    }
+    let out = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--backend", "gpu", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["backend"], "gpu");
+    assert!(v["gpu"]["adapter"].as_str().is_some_and(|a| !a.is_empty()));
+    assert!(v["gpu"]["device_memory_bytes"].as_u64().unwrap() > 0);
+
+    let straight = tmp("gpu-straight");
+    let out = run_tiny(&straight, &["--backend", "gpu"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for f in ["loads.csv", "bond_breaks.csv", "energy.csv", "summary.json", "loads.png", "frames.pvd", "case.toml"] {
+        assert!(straight.join(f).exists(), "a GPU run writes {f}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(straight.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["backend"], "gpu");
+    assert!(summary["bonds"]["broken"].as_u64().unwrap() > 0, "the tiny run breaks ice");
+
+    // The same run on the CPU: the same physics, to the rounding of the loads' last digit.
+    let cpu = tmp("gpu-vs-cpu");
+    assert!(run_tiny(&cpu, &[]).status.success());
+    let on_cpu: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cpu.join("summary.json")).unwrap()).unwrap();
+    let (a, b) = (on_cpu["ice_load_n"]["mean"].as_f64().unwrap(), summary["ice_load_n"]["mean"].as_f64().unwrap());
+    assert!((a - b).abs() <= 0.02 * a.abs(), "mean ice load {b} N on the GPU, {a} N on the CPU");
+
+    // Killed after a checkpoint, then resumed: the same bytes as the run never stopped.
+    let killed = tmp("gpu-killed");
+    let mut args =
+        vec!["run", "cases/cssrc/202.toml", "--quiet", "--out", killed.to_str().unwrap(), "--checkpoint-every", "0.05"];
+    args.extend_from_slice(TINY);
+    args.extend_from_slice(&["--backend", "gpu"]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_icetank")).args(&args).current_dir(root()).spawn().unwrap();
+    let t0 = std::time::Instant::now();
+    while !killed.join("checkpoint.prev.bin").exists() {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        assert!(t0.elapsed().as_secs() < 300, "no checkpoint appeared");
+        if let Ok(Some(_)) = child.try_wait() {
+            break;
+        }
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    let again = icetank(&["run", "--resume", killed.to_str().unwrap(), "--quiet"]);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    for f in ["loads.csv", "bond_breaks.csv"] {
+        assert_eq!(std::fs::read(straight.join(f)).unwrap(), std::fs::read(killed.join(f)).unwrap(), "{f}");
+    }
+    for d in [straight, cpu, killed] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

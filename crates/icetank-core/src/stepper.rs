@@ -21,9 +21,9 @@ pub enum StepperError {
     Device { backend: &'static str, what: String },
 }
 
-/// What one structure felt over the steps of one [`Stepper::advance`]: the sums, step by step
-/// in step order, of its load and contact count (a recorder that averages over a sample
-/// interval adds these).
+/// What one structure felt over a run of steps: the sums of its load and contact count, added
+/// step by step in step order by [`Stepper::advance`] (a recorder that averages over a sample
+/// interval holds one).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LoadSums {
     /// Σ force on the structure, N.
@@ -38,9 +38,12 @@ pub struct LoadSums {
 pub trait Stepper {
     /// `cpu` or `gpu`: what `summary.json` and `bench` record.
     fn backend(&self) -> &'static str;
+    /// The device it runs on, in words (the GPU adapter; the CPU's thread count).
+    fn device(&self) -> String;
     /// Advances `world` by `steps` steps; on return the world holds the state after them.
-    /// Returns the load sums of each structure over those steps.
-    fn advance(&mut self, world: &mut World, steps: u64) -> Result<Vec<LoadSums>, StepperError>;
+    /// Each step's load of structure k is added to `loads[k]` (as many structures as `loads`
+    /// holds).
+    fn advance(&mut self, world: &mut World, steps: u64, loads: &mut [LoadSums]) -> Result<(), StepperError>;
 }
 
 /// The reference stepper: [`World::step`] on the CPU's threads.
@@ -52,16 +55,23 @@ impl Stepper for CpuStepper {
         "cpu"
     }
 
-    fn advance(&mut self, world: &mut World, steps: u64) -> Result<Vec<LoadSums>, StepperError> {
-        let mut sums = vec![LoadSums::default(); world.structures.len()];
+    fn device(&self) -> String {
+        #[cfg(feature = "parallel")]
+        let threads = rayon::current_num_threads();
+        #[cfg(not(feature = "parallel"))]
+        let threads = 1;
+        format!("{threads} CPU thread(s)")
+    }
+
+    fn advance(&mut self, world: &mut World, steps: u64, loads: &mut [LoadSums]) -> Result<(), StepperError> {
         for _ in 0..steps {
             world.step()?;
-            for (sum, s) in sums.iter_mut().zip(&world.structures) {
+            for (sum, s) in loads.iter_mut().zip(&world.structures) {
                 sum.force += s.load.force;
                 sum.moment += s.load.moment;
                 sum.contacts += s.load.contacts as f64;
             }
         }
-        Ok(sums)
+        Ok(())
     }
 }

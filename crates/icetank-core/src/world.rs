@@ -1058,7 +1058,7 @@ impl World {
     /// plus each structure contact's) has reached [`CRUSHED_AWAY_DEPTH`] of its radius: its
     /// bonds fail in crushing, it leaves every contact, and the energy it held (kinetic,
     /// potential, and elastic in its bonds and contacts) is booked as crushing.
-    fn crush_away(&mut self) {
+    pub fn crush_away(&mut self) {
         let p = &self.particles;
         let c = &self.neighbours.contacts;
         let mut depth = std::mem::take(&mut self.crush_scan);

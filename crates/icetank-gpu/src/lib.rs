@@ -9,14 +9,18 @@
 //! ## What runs where
 //! On the GPU, every step: the half kick and drift, the sphere–sphere contact pass, the bond
 //! pass with failure, the per-element gather of gravity, applied loads, bonds, contacts, the
-//! tank's planes and the water, the second half kick, and the Verlet-list trigger.
+//! tank's planes and the water, the second half kick, the Verlet-list trigger, the
+//! sphere–mesh contacts of the structures with their loads, and the crushing of elements.
 //! On the host, only at events: the neighbour-list rebuild (when anything has moved half the
-//! skin) and the bookkeeping of a bond failure (its pair joins the contact list). At each
-//! event the recording stops, the state comes back, the host acts, and the state goes up again.
+//! skin), a structure's new triangle candidates (when it has moved half the skin), and the
+//! bookkeeping of a bond failure (its pair joins the contact list) or of an element crushed
+//! away. At each event the recording stops, the state comes back, the host acts with the
+//! CPU engine's own code, and the state goes up again.
 //!
-//! ## Not yet on the GPU (refused with a message)
-//! Structures (sphere–mesh contacts and their loads), crushing, the energy budget
-//! (`World::energy` does not advance) and the neighbour build itself.
+//! ## Not yet on the GPU
+//! The energy budget: `World::energy` does not advance on the GPU, so a GPU run's
+//! energy.csv holds the stored energies but no work, dissipation or fracture terms. The
+//! neighbour build itself (a cell sort), and a transfer of only what changed at an event.
 //!
 //! ## Determinism
 //! No floating-point atomics: every element gathers its own entries in a fixed order, bond

@@ -27,7 +27,7 @@ const WORKGROUP: u32 = 64;
 const MAX_GROUPS: u32 = 65_535;
 
 const HALT_REBUILD: u32 = 1;
-const HALT_BROKEN: u32 = 2;
+const HALT_EVENT: u32 = 2;
 /// Floats per failure record (bonds.wgsl).
 const FAILURE_FIELDS: usize = 8;
 
@@ -54,6 +54,7 @@ struct Params {
     bond_shear_ratio: f64,
     bond_twist_ratio: f64,
     crushing_strength: f64,
+    has_crushing: f64,
     contact_modulus_pi: f64,
     contact_poisson: f64,
     contact_damping_ratio: f64,
@@ -125,9 +126,10 @@ enum Pass {
     Mesh,
     MeshApply,
     MeshLoad,
+    CrushWatch,
 }
 
-const PASSES: [(Pass, &str, &str); 10] = [
+const PASSES: [(Pass, &str, &str); 11] = [
     (Pass::KickDrift, "integrate", "kick_drift"),
     (Pass::Watch, "neighbours", "watch"),
     (Pass::Contacts, "contacts", "contacts"),
@@ -138,6 +140,7 @@ const PASSES: [(Pass, &str, &str); 10] = [
     (Pass::Mesh, "mesh", "mesh"),
     (Pass::MeshApply, "mesh", "mesh_apply"),
     (Pass::MeshLoad, "mesh", "mesh_load"),
+    (Pass::CrushWatch, "integrate", "crush_watch"),
 ];
 
 fn kernel_source(file: &str) -> String {
@@ -213,7 +216,9 @@ impl GpuStepper {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let mut modules = std::collections::BTreeMap::new();
         let mut pipelines = Vec::new();
-        for (_, file, entry) in PASSES {
+        for (k, (pass, file, entry)) in PASSES.into_iter().enumerate() {
+            // Pipelines are found by `pass as usize`.
+            assert_eq!(pass as usize, k, "PASSES lists the passes in their order");
             let module = modules.entry(file).or_insert_with(|| {
                 device.create_shader_module(wgpu::ShaderModuleDescriptor {
                     label: Some(file),
@@ -248,14 +253,6 @@ impl GpuStepper {
         &self.gpu.adapter
     }
 
-    /// What this stepper cannot simulate in `world`, if anything.
-    pub fn unsupported(world: &World) -> Option<String> {
-        if world.material.crushing_strength.is_some() {
-            return Some("its ice crushes (ice.crushing_strength), and crushing is not on the GPU yet".into());
-        }
-        None
-    }
-
     /// Device memory the state of `world` takes, bytes.
     pub fn memory_needed(world: &World) -> u64 {
         upload_data(world, failure_capacity(world)).iter().map(|d| d.len().max(16) as u64).sum()
@@ -266,10 +263,12 @@ impl GpuStepper {
         let data = upload_data(world, capacity);
         if let Some((slot, d)) = data.iter().enumerate().find(|(_, d)| d.len() as u64 > self.gpu.max_buffer) {
             return Err(device_error(format!(
-                "buffer {:?} needs {} bytes, more than the {} the device binds",
-                slot,
-                d.len(),
-                self.gpu.max_buffer
+                "the {:?} buffer needs {:.0} MB, more than the {:.0} MB one buffer may bind on {} (the case is too \
+                 large for this device; splitting the state across buffers is not done yet)",
+                slot_of(slot),
+                d.len() as f64 / 1e6,
+                self.gpu.max_buffer as f64 / 1e6,
+                self.gpu.adapter.name
             )));
         }
         let device = &self.gpu.device;
@@ -443,12 +442,14 @@ impl GpuStepper {
         resume: bool,
         open_end: bool,
         motion: &[Vec<f64>],
+        sums: &[[f64; 7]],
     ) -> Result<(Control, Vec<[f64; 14]>), StepperError> {
         let queue = &self.gpu.queue;
         queue.write_buffer(&self.buffers[Slot::Control as usize], 0, bytemuck::bytes_of(&Control::default()));
         let mut kinematics = Vec::new();
-        for m in motion {
-            kinematics.extend_from_slice(&[0.0; 14]);
+        for (m, sum) in motion.iter().zip(sums) {
+            kinematics.extend_from_slice(sum);
+            kinematics.extend_from_slice(&[0.0; 7]);
             kinematics.extend_from_slice(m);
             kinematics.resize(kinematics.len().div_ceil(motion_stride()) * motion_stride(), 0.0);
         }
@@ -463,7 +464,7 @@ impl GpuStepper {
             let with_mesh = z.structures > 0;
             let mut dispatch = |p: Pass| {
                 let items = match p {
-                    Pass::KickDrift | Pass::Watch | Pass::Gather | Pass::Kick => z.particles,
+                    Pass::KickDrift | Pass::Watch | Pass::Gather | Pass::Kick | Pass::CrushWatch => z.particles,
                     Pass::Contacts => z.contacts,
                     Pass::Bonds => z.bonds,
                     Pass::Mesh => z.candidates,
@@ -493,6 +494,7 @@ impl GpuStepper {
                 Pass::MeshApply,
                 Pass::MeshLoad,
                 Pass::Kick,
+                Pass::CrushWatch,
                 Pass::EndOfStep,
             ];
             for s in 0..full {
@@ -618,22 +620,30 @@ impl Stepper for GpuStepper {
         "gpu"
     }
 
-    fn advance(&mut self, world: &mut World, steps: u64) -> Result<Vec<LoadSums>, StepperError> {
-        if let Some(what) = Self::unsupported(world) {
-            return Err(StepperError::Unsupported { backend: "gpu", what });
-        }
+    fn device(&self) -> String {
+        self.gpu.adapter.to_string()
+    }
+
+    fn advance(&mut self, world: &mut World, steps: u64, loads_out: &mut [LoadSums]) -> Result<(), StepperError> {
         if !world.is_prepared() {
             world.prepare();
         }
         self.upload(world)?;
-        let mut sums = vec![LoadSums::default(); world.structures.len()];
         let mut last: Vec<[f64; 14]> = Vec::new();
+        // The caller's sums go up with every batch and the GPU adds each step's load to them in
+        // step order: the result does not depend on where batches or calls end.
+        let mut sums: Vec<[f64; 7]> = (0..world.structures.len())
+            .map(|s| {
+                let l = loads_out.get(s).copied().unwrap_or_default();
+                [l.force.x, l.force.y, l.force.z, l.moment.x, l.moment.y, l.moment.z, l.contacts]
+            })
+            .collect();
         let mut done = 0;
         // The current step has had its opening (drift, structure motion) but not its forces.
         let mut resume = false;
         while done < steps {
             let plan = plan(world, (steps - done).min(BATCH), resume);
-            let (control, loads) = self.run_batch(plan.full, resume, plan.open_end, &plan.motion)?;
+            let (control, loads) = self.run_batch(plan.full, resume, plan.open_end, &plan.motion, &sums)?;
             let completed = control.step as u64;
             // Host-side structures follow the steps that ran (the resumed one moved already).
             for k in 0..completed {
@@ -646,9 +656,7 @@ impl Stepper for GpuStepper {
             world.steps += completed;
             done += completed;
             for (sum, l) in sums.iter_mut().zip(&loads) {
-                sum.force += Vec3::new(l[0], l[1], l[2]);
-                sum.moment += Vec3::new(l[3], l[4], l[5]);
-                sum.contacts += l[6];
+                sum.copy_from_slice(&l[..7]);
             }
             if completed > 0 {
                 last = loads;
@@ -670,15 +678,19 @@ impl Stepper for GpuStepper {
                     world.update_candidates();
                     self.upload(world)?;
                 }
-                HALT_BROKEN => {
+                HALT_EVENT => {
                     self.download(world)?;
                     self.take_failures(world, control.failures)?;
+                    world.crush_away();
                     self.upload(world)?;
                 }
                 other => return Err(device_error(format!("the control block reads halt = {other}"))),
             }
         }
         self.download(world)?;
+        for (out, l) in loads_out.iter_mut().zip(&sums) {
+            *out = LoadSums { force: Vec3::new(l[0], l[1], l[2]), moment: Vec3::new(l[3], l[4], l[5]), contacts: l[6] };
+        }
         for (s, l) in world.structures.iter_mut().zip(&last) {
             s.load = StructureLoad {
                 force: Vec3::new(l[7], l[8], l[9]),
@@ -687,7 +699,7 @@ impl Stepper for GpuStepper {
             };
         }
         world.check_guards()?;
-        Ok(sums)
+        Ok(())
     }
 }
 
@@ -783,6 +795,7 @@ fn upload_data(world: &World, failure_capacity: usize) -> Vec<Vec<u8>> {
         bond_shear_ratio: shear_over_normal.sqrt(),
         bond_twist_ratio: (1.0 / (1.0 + bp.poisson)).sqrt(),
         crushing_strength: m.crushing_strength.unwrap_or(f64::MAX),
+        has_crushing: if m.crushing_strength.is_some() { 1.0 } else { 0.0 },
         contact_modulus_pi: m.modulus * PI,
         contact_poisson: m.poisson,
         contact_damping_ratio: damping_ratio_for_restitution(m.restitution),

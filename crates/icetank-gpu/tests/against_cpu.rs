@@ -5,7 +5,7 @@ mod harness;
 use icetank_core::bonds::BondParameters;
 use icetank_core::lattice::{add_bonded_sites, hcp_cells};
 use icetank_core::particles::ParticleKind;
-use icetank_core::stepper::{CpuStepper, Stepper};
+use icetank_core::stepper::{CpuStepper, LoadSums, Stepper};
 use icetank_core::water::Water;
 use icetank_core::{ContactMaterial, Plane, Vec3, World, WorldParameters};
 
@@ -129,12 +129,31 @@ fn towed_cylinder() -> World {
 
 #[test]
 fn a_towed_cylinder_breaking_the_sheet_loads_alike_on_both_backends() {
-    let Some(mut gpu) = harness::gpu() else { return };
-    let (mut on_cpu, mut on_gpu) = (towed_cylinder(), towed_cylinder());
+    compare_towed_cylinder(None);
+}
+
+#[test]
+fn a_towed_cylinder_crushing_the_ice_crushes_the_same_elements_on_both_backends() {
+    let crushed = compare_towed_cylinder(Some(30e3));
+    assert!(crushed > 0, "elements are crushed away");
+}
+
+/// 3,000 steps of the towed cylinder on both backends; returns the elements crushed away.
+fn compare_towed_cylinder(crushing_strength: Option<f64>) -> u64 {
+    let Some(mut gpu) = harness::gpu() else { return 1 };
+    let build = || {
+        let mut w = towed_cylinder();
+        w.material.crushing_strength = crushing_strength;
+        w
+    };
+    let (mut on_cpu, mut on_gpu) = (build(), build());
     let (mut loads_cpu, mut loads_gpu) = (Vec::new(), Vec::new());
     for _ in 0..30 {
-        loads_cpu.push(CpuStepper.advance(&mut on_cpu, 100).unwrap()[0]);
-        loads_gpu.push(gpu.advance(&mut on_gpu, 100).unwrap()[0]);
+        let (mut a, mut b) = ([LoadSums::default()], [LoadSums::default()]);
+        CpuStepper.advance(&mut on_cpu, 100, &mut a).unwrap();
+        gpu.advance(&mut on_gpu, 100, &mut b).unwrap();
+        loads_cpu.push(a[0]);
+        loads_gpu.push(b[0]);
     }
     eprintln!(
         "3000 steps: {} bonds broken on the CPU, {} on the GPU; {} neighbour builds",
@@ -156,4 +175,9 @@ fn a_towed_cylinder_breaking_the_sheet_loads_alike_on_both_backends() {
         .fold(0.0, f64::max);
     assert!(moved <= 1e-9, "positions differ by {moved:.3e} m");
     assert_eq!(on_cpu.structures[0].position, on_gpu.structures[0].position);
+    assert_eq!(on_cpu.crushed_away(), on_gpu.crushed_away());
+    let kinds = |w: &World| w.particles.kinds.clone();
+    assert_eq!(kinds(&on_cpu), kinds(&on_gpu));
+    eprintln!("crushed away: {:?}", on_cpu.crushed_away());
+    on_cpu.crushed_away().0
 }

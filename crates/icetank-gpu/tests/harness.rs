@@ -35,7 +35,7 @@ pub fn run(stepper: &mut dyn Stepper, w: &mut World, steps: u64, every: u64) {
     let mut done = 0;
     while done < steps {
         let n = every.min(steps - done);
-        stepper.advance(w, n).unwrap_or_else(|e| panic!("{}: {e}", stepper.backend()));
+        stepper.advance(w, n, &mut []).unwrap_or_else(|e| panic!("{}: {e}", stepper.backend()));
         done += n;
     }
 }

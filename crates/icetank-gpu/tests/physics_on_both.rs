@@ -113,7 +113,7 @@ fn pull_apart(st: &mut dyn Stepper, start_gap: f64, velocity: Vec3) -> (World, i
     w.particles.velocities[b] = velocity;
     w.params.reorder_every = 0;
     for _ in 0..10_000 {
-        st.advance(&mut w, 100).unwrap();
+        st.advance(&mut w, 100, &mut []).unwrap();
         if let Some(e) = w.take_breaks().pop() {
             let d = w.particles.positions[1] - w.particles.positions[0];
             return (w, e, d.length());
@@ -262,7 +262,7 @@ fn undamped_bonded_lattice_conserves_energy() {
         let mean_energy = |st: &mut dyn Stepper, w: &mut World| {
             let mut sum = 0.0;
             for _ in 0..200 {
-                st.advance(w, 5).unwrap();
+                st.advance(w, 5, &mut []).unwrap();
                 sum += w.lattice_energy();
             }
             sum / 200.0

@@ -428,6 +428,29 @@ pub struct RunSpec {
     /// Checkpoint interval: simulated seconds (a number) or wall clock ("30s", "10min").
     #[serde(default)]
     pub checkpoint_every: Option<toml::Value>,
+    /// Which stepper runs the case: "cpu" (the default) or "gpu" (docs/gpu.md).
+    #[serde(default)]
+    pub backend: Backend,
+}
+
+/// Where the step runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Backend {
+    /// The CPU's threads (icetank_core::stepper::CpuStepper).
+    #[default]
+    Cpu,
+    /// A GPU with 64-bit float shaders (icetank_gpu::GpuStepper).
+    Gpu,
+}
+
+impl Backend {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Backend::Cpu => "cpu",
+            Backend::Gpu => "gpu",
+        }
+    }
 }
 
 fn settle() -> f64 {

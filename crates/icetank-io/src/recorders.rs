@@ -3,6 +3,7 @@
 
 use crate::error::IoError;
 use icetank_core::bonds::BondBreak;
+use icetank_core::stepper::LoadSums;
 use icetank_core::{Vec3, World};
 use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};
@@ -76,36 +77,49 @@ impl LoadRecorder {
         Ok(LoadRecorder { file: open_truncated(path, LOADS_HEADER, rows)?, path: path.into(), interval, acc, rows })
     }
 
-    /// Adds the step that ended at tow time `t`.
-    pub fn record(&mut self, t: f64, world: &World) -> Result<(), IoError> {
-        let Some(s) = world.structures.first() else { return Ok(()) };
-        let a = &mut self.acc;
-        a.force += s.load.force;
-        a.moment += s.load.moment;
-        a.contacts += s.load.contacts as f64;
-        a.steps += 1;
-        let end = (a.sample + 1) as f64 * self.interval;
-        if t >= end - 1e-9 * self.interval {
-            let k = 1.0 / a.steps as f64;
-            let (f, m) = (a.force * k, a.moment * k);
-            let row = format!(
-                "{:.6},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.3},{}",
-                end,
-                f.x,
-                f.y,
-                f.z,
-                m.x,
-                m.y,
-                m.z,
-                a.contacts * k,
-                world.broken
-            );
-            writeln!(self.file, "{row}").map_err(|e| IoError::file(&self.path, e))?;
-            self.rows += 1;
-            let next = ((t / self.interval).floor() as u64).max(a.sample + 1);
-            *a = LoadAccumulator { sample: next, ..Default::default() };
+    /// The sums of the sample being filled, for a stepper to add its steps' loads to.
+    pub fn sums(&self) -> LoadSums {
+        LoadSums { force: self.acc.force, moment: self.acc.moment, contacts: self.acc.contacts }
+    }
+
+    /// Takes back the sums after `steps` more steps were added to them.
+    pub fn add_steps(&mut self, sums: LoadSums, steps: u64) {
+        (self.acc.force, self.acc.moment, self.acc.contacts) = (sums.force, sums.moment, sums.contacts);
+        self.acc.steps += steps;
+    }
+
+    /// Whether the sample being filled ends at tow time `t`.
+    pub fn sample_ends(&self, t: f64) -> bool {
+        t >= (self.acc.sample + 1) as f64 * self.interval - 1e-9 * self.interval
+    }
+
+    /// Writes the sample's row once the step that ended at tow time `t` closes it; true when
+    /// it did. A world without a structure has no loads.
+    pub fn close_sample(&mut self, t: f64, world: &World) -> Result<bool, IoError> {
+        if world.structures.is_empty() || !self.sample_ends(t) {
+            return Ok(false);
         }
-        Ok(())
+        let a = &mut self.acc;
+        let end = (a.sample + 1) as f64 * self.interval;
+        let k = 1.0 / a.steps as f64;
+        let (f, m) = (a.force * k, a.moment * k);
+        let row = format!(
+            "{:.6},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.3},{}",
+            end,
+            f.x,
+            f.y,
+            f.z,
+            m.x,
+            m.y,
+            m.z,
+            a.contacts * k,
+            world.broken
+        );
+        writeln!(self.file, "{row}").map_err(|e| IoError::file(&self.path, e))?;
+        self.rows += 1;
+        let next = ((t / self.interval).floor() as u64).max(a.sample + 1);
+        *a = LoadAccumulator { sample: next, ..Default::default() };
+        Ok(true)
     }
 
     pub fn flush(&mut self) -> Result<(), IoError> {

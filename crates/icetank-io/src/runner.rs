@@ -9,6 +9,7 @@ use crate::recorders::{BreakRecorder, EnergyRecorder, Extremes, FrameRecorder, L
 use crate::report::{lindqvist_for_case, read_loads, stats_report};
 use icetank_core::World;
 use icetank_core::analysis::stats::PeakRule;
+use icetank_core::stepper::{CpuStepper, LoadSums, Stepper, StepperError};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -50,6 +51,18 @@ pub enum RunError {
     Io(#[from] IoError),
     #[error("the run stopped: {0}")]
     Engine(#[from] icetank_core::EngineError),
+    /// The backend cannot run the case (no qualifying GPU, or something it does not simulate).
+    #[error("{0}")]
+    Backend(String),
+}
+
+impl RunError {
+    fn from_stepper(e: StepperError) -> Self {
+        match e {
+            StepperError::Engine(e) => RunError::Engine(e),
+            other => RunError::Backend(other.to_string()),
+        }
+    }
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -74,6 +87,11 @@ pub struct Summary {
     pub settle_s: f64,
     pub wall_s: f64,
     pub threads: usize,
+    /// Where the step ran: "cpu" or "gpu" (run.backend), and on which device.
+    #[serde(default = "cpu")]
+    pub backend: String,
+    #[serde(default)]
+    pub device: String,
     pub particle_steps_per_s: f64,
     pub window_s: [f64; 2],
     /// How the window was chosen.
@@ -386,10 +404,31 @@ fn drive(
         write_checkpoint(dir, &cp)
     };
 
+    let mut stepper = make_stepper(lc.case.run.backend)?;
     let result: Result<(), RunError> = (|| {
         while world.steps < total {
-            if let Err(e) = world.step() {
-                return Err(e.into());
+            let events = Events {
+                total,
+                stop_after: opts.stop_after_steps,
+                guard_every: world.params.guard_every.max(1),
+                settle: plan.settle,
+                sample: &loads,
+                frame: (plan.frame_interval > 0.0)
+                    .then_some(frames.times.len() as f64 * plan.frame_interval)
+                    .filter(|&next| next <= plan.duration + 0.5 * dt),
+                snapshot: plan.snapshot_times.get(snapshots_written as usize).copied(),
+                checkpoint: match interval {
+                    Interval::Simulated(s) => Some((last_checkpoint_sim, s)),
+                    Interval::WallClock(_) => None,
+                },
+            };
+            let (steps, towing) = events.next_chunk(world);
+            // Loads accumulate over the tow only: a chunk lies wholly in the settling or in the tow.
+            let mut sums = [loads.sums()];
+            let into: &mut [LoadSums] = if towing { &mut sums } else { &mut [] };
+            stepper.advance(world, steps, into).map_err(RunError::from_stepper)?;
+            if towing {
+                loads.add_steps(sums[0], steps);
             }
             let t = world.time - plan.settle;
             let new_breaks = world.take_breaks();
@@ -401,9 +440,8 @@ fn drive(
             }
             if t > -0.5 * dt {
                 energy.start(world);
-                if let Some(l) = world.structures.first().map(|s| s.load)
-                    && !(l.force.is_finite() && l.moment.is_finite())
-                {
+                let s = loads.sums();
+                if !(s.force.is_finite() && s.moment.is_finite()) {
                     world.check()?;
                     return Err(IoError::Other(format!(
                         "step {}: the structure load is not finite; the state is unstable (lower run.dt)",
@@ -411,9 +449,7 @@ fn drive(
                     ))
                     .into());
                 }
-                let rows = loads.rows;
-                loads.record(t, world)?;
-                if loads.rows > rows {
+                if loads.close_sample(t, world)? {
                     energy.record(t, world)?;
                 }
                 if plan.frame_interval > 0.0 {
@@ -492,12 +528,82 @@ fn drive(
     let wall = wall_before + started.elapsed().as_secs_f64();
     extremes.observe(world, world.time - plan.settle, level);
     let budget = energy.balance(world).map(EnergySummary::from);
-    let summary = summarise(lc, dir, world, plan, warnings, wall, opts.threads, budget, extremes)?;
+    let device = (stepper.backend(), stepper.device());
+    let summary = summarise(lc, dir, world, plan, warnings, wall, opts.threads, device, budget, extremes)?;
     let p = dir.join("summary.json");
     let json = serde_json::to_string_pretty(&summary).map_err(|e| IoError::Other(e.to_string()))?;
     std::fs::write(&p, json + "\n").map_err(|e| IoError::file(&p, e))?;
     set_status(dir, "finished")?;
     Ok(RunOutcome::Finished(Box::new(summary)))
+}
+
+fn cpu() -> String {
+    "cpu".into()
+}
+
+/// The stepper of a backend. A GPU that cannot be opened is an input error: it names every
+/// adapter found and what it lacks.
+pub fn make_stepper(backend: crate::case::Backend) -> Result<Box<dyn Stepper>, RunError> {
+    Ok(match backend {
+        crate::case::Backend::Cpu => Box::new(CpuStepper),
+        crate::case::Backend::Gpu => {
+            let gpu = icetank_gpu::Gpu::open().map_err(|e| RunError::Backend(e.to_string()))?;
+            Box::new(icetank_gpu::GpuStepper::new(gpu).map_err(RunError::from_stepper)?)
+        }
+    })
+}
+
+/// What the recorders act on next, to cut the run into chunks that a stepper advances at
+/// once: every chunk ends on a step where the step-by-step loop would have acted, found by
+/// replaying the clock as the step advances it (time += Δt), so that a chunked run writes the
+/// same rows at the same steps.
+struct Events<'a> {
+    total: u64,
+    stop_after: Option<u64>,
+    guard_every: u64,
+    settle: f64,
+    sample: &'a LoadRecorder,
+    /// Tow time of the next frame and snapshot, s.
+    frame: Option<f64>,
+    snapshot: Option<f64>,
+    /// Simulated time of the last checkpoint and the interval, s.
+    checkpoint: Option<(f64, f64)>,
+}
+
+/// Most steps in one chunk: bounds how late an interrupt or a wall-clock checkpoint is seen.
+const MAX_CHUNK: u64 = 1000;
+
+impl Events<'_> {
+    /// Steps to the next event (at least 1), and whether they are tow steps (the load
+    /// recorder adds them) rather than settling ones.
+    fn next_chunk(&self, world: &World) -> (u64, bool) {
+        let dt = world.params.dt;
+        let towing_at = |time: f64| time - self.settle > -0.5 * dt;
+        let mut time = world.time;
+        let towing = towing_at(time + dt);
+        for k in 1..=MAX_CHUNK {
+            time += dt;
+            let steps = world.steps + k;
+            let t = time - self.settle;
+            let mut due = steps >= self.total
+                || self.stop_after.is_some_and(|s| steps >= s)
+                || steps.is_multiple_of(self.guard_every)
+                || towing_at(time + dt) != towing
+                || self.checkpoint.is_some_and(|(last, every)| time - last >= every - 0.5 * dt);
+            if towing {
+                // The first tow step ends a chunk: the energy budget starts there.
+                due = due
+                    || !towing_at(time - dt)
+                    || self.sample.sample_ends(t)
+                    || self.frame.is_some_and(|next| t >= next - 0.5 * dt)
+                    || self.snapshot.is_some_and(|ts| t >= ts - 0.5 * dt);
+            }
+            if due {
+                return (k, towing);
+            }
+        }
+        (MAX_CHUNK, towing)
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -509,6 +615,7 @@ fn summarise(
     mut warnings: Vec<String>,
     wall: f64,
     threads: usize,
+    (backend, device): (&str, String),
     energy: Option<EnergySummary>,
     extremes: Extremes,
 ) -> Result<Summary, IoError> {
@@ -571,6 +678,8 @@ fn summarise(
         settle_s: plan.settle,
         wall_s: wall,
         threads,
+        backend: backend.to_string(),
+        device,
         particle_steps_per_s: n as f64 * world.steps as f64 / wall.max(1e-9),
         window_s: report.window_s,
         window_rule: choice.rule,

@@ -14,7 +14,7 @@ const CRUSHED: u32 = 3u;
 
 // Why the stepper stopped recording (Control.halt).
 const HALT_REBUILD: u32 = 1u; // something moved half the skin: the host rebuilds the lists
-const HALT_BROKEN: u32 = 2u; // a bond failed: its pair joins the contact list
+const HALT_EVENT: u32 = 2u; // a bond failed (its pair joins the contact list) or an element is crushed away
 
 // Every constant of the step, written by the host once per batch. Counts are stored as Real so
 // that the struct has one alignment; they are exact integers.
@@ -41,6 +41,8 @@ struct Params {
     bond_shear_ratio: Real,
     bond_twist_ratio: Real,
     crushing_strength: Real,
+    // 1 when the elements crush (crushing_strength is σ_cr), 0 when they do not.
+    has_crushing: Real,
     // The contact material: E_p π, ν, ζ(e), μ.
     contact_modulus_pi: Real,
     contact_poisson: Real,
@@ -190,6 +192,15 @@ fn pair_inertia(i: u32, j: u32) -> vec2<f64> {
         return vec2<f64>(mass(j), inertia(j));
     }
     return vec2<f64>(effective_mass(mass(i), mass(j)), effective_mass(inertia(i), inertia(j)));
+}
+
+// Largest elastic normal force of a contact of smaller radius r: σ_cr π r², or the largest
+// float when the ice does not crush (ContactMaterial::crushing_force).
+fn crushing_force(r: Real) -> Real {
+    if params.has_crushing == 0.0lf {
+        return 1.7976931348623157e308lf;
+    }
+    return params.crushing_strength * PI * r * r;
 }
 
 // The one contact law (icetank_core::contact::ContactLaw::force, SPEC §2.3, paper eq. 9):

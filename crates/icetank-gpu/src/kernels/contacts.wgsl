@@ -42,7 +42,7 @@ fn contacts(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
         params.contact_poisson,
         params.contact_damping_ratio,
         params.contact_friction,
-        params.crushing_strength,
+        crushing_force(rmin),
         overlap,
         -n_ab,
         vi - vj,

@@ -57,8 +57,50 @@ fn kick(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     state[s + 8u] = w.z;
 }
 
-// One invocation: the step is over. A bond that failed in it stops the recording here, so
-// that the host adds its pair to the contact list before the next step.
+// An element crushed to half its radius, summed over its contacts with elements (each its
+// share r_i / (r_i + r_j) of the pair's crushed depth) and with structures, leaves the ice
+// (World::crush_away): the step ends with an event, and the host takes it out.
+@compute @workgroup_size(64)
+fn crush_watch(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = item(gid, groups);
+    if halted() || params.has_crushing == 0.0lf || i >= count(params.n_particles) || kinds[i] != FREE {
+        return;
+    }
+    let ri = radius(i);
+    var depth = 0.0lf;
+    for (var e = contact_inc_start[i]; e < contact_inc_start[i + 1u]; e++) {
+        let k = contact_inc[e] >> 1u;
+        let crushed = contact_hist[4u * k + 3u];
+        if crushed > 0.0lf {
+            let j = select(contact_pairs[2u * k], contact_pairs[2u * k + 1u], contact_pairs[2u * k] == i);
+            depth = depth + crushed * ri / (ri + radius(j));
+        }
+    }
+    for (var s = 0u; s < mesh_topo[0]; s++) {
+        let h = 1u + 16u * s;
+        let list = mesh_topo[h + 6u];
+        let n = mesh_topo[h + 7u];
+        var lo = 0u;
+        var hi = n;
+        while lo < hi {
+            let mid = (lo + hi) / 2u;
+            if mesh_topo[list + mid] < i {
+                lo = mid + 1u;
+            } else {
+                hi = mid;
+            }
+        }
+        if lo < n && mesh_topo[list + lo] == i {
+            depth = depth + max(mesh_dyn[mesh_topo[h + 10u] + 4u * lo + 3u], 0.0lf);
+        }
+    }
+    if depth >= 0.5lf * ri {
+        atomicStore(&ctl.pending, 1u);
+    }
+}
+
+// One invocation: the step is over. A bond that failed in it, or an element crushed away,
+// stops the recording here, so that the host books it before the next step.
 @compute @workgroup_size(1)
 fn end_of_step() {
     if halted() {
@@ -68,6 +110,6 @@ fn end_of_step() {
     ctl.step = ctl.step + 1u;
     if atomicLoad(&ctl.pending) != 0u {
         atomicStore(&ctl.pending, 0u);
-        atomicStore(&ctl.halt, HALT_BROKEN);
+        atomicStore(&ctl.halt, HALT_EVENT);
     }
 }

@@ -298,7 +298,7 @@ fn mesh(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         params.contact_poisson,
         params.contact_damping_ratio,
         mesh_geom[header(s, H_FRICTION)],
-        params.crushing_strength,
+        crushing_force(r),
         c.overlap,
         c.normal,
         surface - structure_velocity,

@@ -107,11 +107,6 @@ def _command(words: Sequence[Any], threads: Optional[int] = None) -> Tuple[Optio
     return (json.loads(text) if text is not None else None), (Path(directory) if directory else None)
 
 
-def _check_backend(backend: Optional[str]) -> None:
-    if backend not in (None, "cpu"):
-        raise CaseError(f"backend = {backend!r}: this build has the 'cpu' backend only")
-
-
 # --- cases ---------------------------------------------------------------------------------
 
 
@@ -170,9 +165,10 @@ class Case:
         bit-identically. ``threads`` changes the speed, never the result. ``checkpoint_every``
         is simulated seconds (``"0.5"``) or wall clock (``"30s"``, ``"10min"``).
         """
-        _check_backend(backend)
         words = ["run", *self._words()]
-        words += _flags(out=out, threads=threads, checkpoint_every=checkpoint_every, quiet=not progress)
+        words += _flags(
+            out=out, threads=threads, backend=backend, checkpoint_every=checkpoint_every, quiet=not progress
+        )
         _, directory = _command(words, threads)
         assert directory is not None
         return Run(directory)
