@@ -47,9 +47,12 @@ pub struct LindqvistArgs {
 }
 
 pub fn cmd_lindqvist(a: LindqvistArgs) -> CliResult<()> {
+    if a.case_args.backend.is_some() {
+        return Err(Failure::Input("--backend: lindqvist evaluates a formula and runs no steps".into()));
+    }
     let (inputs, source) = match &a.case {
         Some(path) => {
-            let lc = load_case(path, a.case_args.preset.as_deref(), &a.case_args.with_backend())?;
+            let lc = load_case(path, a.case_args.preset.as_deref(), &a.case_args.sets)?;
             let r = lindqvist_for_case(&lc.case).map_err(|m| Failure::Input(format!("{}: {m}", path.display())))?;
             (r.inputs, r.modulus_source)
         }

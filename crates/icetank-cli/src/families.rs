@@ -50,6 +50,7 @@ pub(crate) fn run_one(path: &Path, args: &CaseArgs, out: PathBuf, threads: usize
         checkpoint: None,
         interrupt: crate::interrupt_flag(),
         stop_after_steps: None,
+        stepper: crate::make_stepper,
     };
     // A family that was stopped goes on: finished members are reused, stopped ones resumed.
     let outcome = match previous_run(&out, &lc) {

@@ -354,8 +354,14 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
         let built = build(&lc, true)?;
         let checkpoint =
             checkpoint.or_else(|| lc.case.run.checkpoint_every.as_ref().and_then(|v| Interval::parse(v).ok()));
-        let opts =
-            RunOptions { out: dir.clone(), threads, checkpoint, interrupt, stop_after_steps: a.stop_after_steps };
+        let opts = RunOptions {
+            out: dir.clone(),
+            threads,
+            checkpoint,
+            interrupt,
+            stop_after_steps: a.stop_after_steps,
+            stepper: make_stepper,
+        };
         outcome = resume_case(&lc, &built.plan, built.info.warnings.clone(), &opts, &mut |p| show(&pb, p))?;
         out = dir.clone();
     } else {
@@ -369,8 +375,14 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
         out = a.out.clone().unwrap_or_else(|| default_out(&lc));
         let checkpoint =
             checkpoint.or_else(|| lc.case.run.checkpoint_every.as_ref().and_then(|v| Interval::parse(v).ok()));
-        let opts =
-            RunOptions { out: out.clone(), threads, checkpoint, interrupt, stop_after_steps: a.stop_after_steps };
+        let opts = RunOptions {
+            out: out.clone(),
+            threads,
+            checkpoint,
+            interrupt,
+            stop_after_steps: a.stop_after_steps,
+            stepper: make_stepper,
+        };
         eprintln!(
             "{}: {} elements, {} bonds, dt = {:.3e} s, {} steps, {} thread(s)",
             lc.case.name, built.info.n_particles, built.info.n_bonds, built.info.dt_s, built.info.steps, threads
@@ -408,6 +420,18 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
 /// steps, the median of five batches of at least 0.2 s each (the first steps cost several
 /// times a steady one; the median keeps one batch slowed by another process from setting the
 /// figure).
+/// The steppers of this program: the CPU's, and the GPU's (a GPU that cannot be opened is an
+/// input error naming every adapter found and what it lacks).
+pub fn make_stepper(backend: icetank_io::case::Backend) -> Result<Box<dyn Stepper>, RunError> {
+    match backend {
+        icetank_io::case::Backend::Cpu => icetank_io::runner::cpu_stepper(backend),
+        icetank_io::case::Backend::Gpu => {
+            let gpu = icetank_gpu::Gpu::open().map_err(|e| RunError::Backend(e.to_string()))?;
+            Ok(Box::new(icetank_gpu::GpuStepper::new(gpu).map_err(RunError::from_stepper)?))
+        }
+    }
+}
+
 /// The GPU a stepper runs on, and the device memory the world's state takes there, bytes.
 pub(crate) type GpuInfo = (icetank_gpu::AdapterReport, u64);
 
@@ -418,7 +442,7 @@ pub(crate) fn open_stepper(
     backend: icetank_io::case::Backend,
     world: &icetank_core::World,
 ) -> CliResult<(Box<dyn Stepper>, Option<GpuInfo>)> {
-    let stepper = icetank_io::runner::make_stepper(backend).map_err(|e| Failure::Input(e.to_string()))?;
+    let stepper = make_stepper(backend).map_err(|e| Failure::Input(e.to_string()))?;
     if backend == icetank_io::case::Backend::Cpu {
         return Ok((stepper, None));
     }

@@ -803,19 +803,20 @@ fn validate_against_lindqvist_uses_the_lindqvist_of_each_case() {
     }
 }
 
-/// Whether a GPU adapter with 64-bit floats is here; without one the GPU tests are skipped with
-/// a notice, unless ICETANK_REQUIRE_GPU=1 (CI sets it after installing Mesa's lavapipe).
+/// Whether a GPU adapter with 64-bit floats is here (`check --backend gpu` finds one); without
+/// one the GPU tests are skipped with a notice, unless ICETANK_REQUIRE_GPU=1 (CI sets it after
+/// installing Mesa's lavapipe).
 fn gpu_present() -> bool {
-    match icetank_gpu::Gpu::open() {
-        Ok(_) => true,
-        Err(e) => {
-            if std::env::var("ICETANK_REQUIRE_GPU").is_ok_and(|v| v == "1") {
-                panic!("ICETANK_REQUIRE_GPU=1 but: {e}");
-            }
-            eprintln!("GPU test skipped: {e}");
-            false
-        }
+    let out = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--backend", "gpu", "--json"]);
+    if out.status.success() {
+        return true;
     }
+    let why = String::from_utf8_lossy(&out.stderr);
+    if std::env::var("ICETANK_REQUIRE_GPU").is_ok_and(|v| v == "1") {
+        panic!("ICETANK_REQUIRE_GPU=1 but: {why}");
+    }
+    eprintln!("GPU test skipped: {why}");
+    false
 }
 
 #[test]

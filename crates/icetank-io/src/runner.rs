@@ -2,6 +2,7 @@
 //! the final summary. The CLI supplies the progress display and the interrupt flag.
 
 use crate::build::{Built, RunPlan};
+use crate::case::Backend;
 use crate::case::LoadedCase;
 use crate::checkpoint::{Checkpoint, Interval, RecorderState, read_checkpoint, write_checkpoint};
 use crate::error::IoError;
@@ -36,6 +37,8 @@ pub struct RunOptions {
     pub interrupt: Arc<AtomicBool>,
     /// Stop (as if interrupted) after this many steps: tests of resume.
     pub stop_after_steps: Option<u64>,
+    /// The stepper of the case's run.backend.
+    pub stepper: StepperFactory,
 }
 
 #[derive(Debug)]
@@ -57,7 +60,8 @@ pub enum RunError {
 }
 
 impl RunError {
-    fn from_stepper(e: StepperError) -> Self {
+    /// A physics error stays one; a backend's own failure is [`RunError::Backend`].
+    pub fn from_stepper(e: StepperError) -> Self {
         match e {
             StepperError::Engine(e) => RunError::Engine(e),
             other => RunError::Backend(other.to_string()),
@@ -343,13 +347,20 @@ fn drive(
     lc: &LoadedCase,
     world: &mut World,
     plan: &RunPlan,
-    warnings: Vec<String>,
+    mut warnings: Vec<String>,
     state: RecorderState,
     opts: &RunOptions,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<RunOutcome, RunError> {
     let dir = &opts.out;
     let dt = world.params.dt;
+    if lc.case.run.backend == crate::case::Backend::Gpu {
+        warnings.push(
+            "the gpu backend does not book the energy budget yet: energy.csv and summary.json's energy hold the \
+             stored energies, but no work, dissipation or fracture (docs/gpu.md)"
+                .into(),
+        );
+    }
     let total = ((plan.settle + plan.duration) / dt).ceil() as u64;
     let mut loads = LoadRecorder::open(
         &dir.join("loads.csv"),
@@ -404,7 +415,7 @@ fn drive(
         write_checkpoint(dir, &cp)
     };
 
-    let mut stepper = make_stepper(lc.case.run.backend)?;
+    let mut stepper = (opts.stepper)(lc.case.run.backend)?;
     let result: Result<(), RunError> = (|| {
         while world.steps < total {
             let events = Events {
@@ -541,16 +552,16 @@ fn cpu() -> String {
     "cpu".into()
 }
 
-/// The stepper of a backend. A GPU that cannot be opened is an input error: it names every
-/// adapter found and what it lacks.
-pub fn make_stepper(backend: crate::case::Backend) -> Result<Box<dyn Stepper>, RunError> {
-    Ok(match backend {
-        crate::case::Backend::Cpu => Box::new(CpuStepper),
-        crate::case::Backend::Gpu => {
-            let gpu = icetank_gpu::Gpu::open().map_err(|e| RunError::Backend(e.to_string()))?;
-            Box::new(icetank_gpu::GpuStepper::new(gpu).map_err(RunError::from_stepper)?)
-        }
-    })
+/// Makes the stepper of a backend: the program that runs cases chooses which backends it has
+/// (the command line has both; a GPU that cannot be opened is its input error).
+pub type StepperFactory = fn(Backend) -> Result<Box<dyn Stepper>, RunError>;
+
+/// The factory of a program with the CPU backend only.
+pub fn cpu_stepper(backend: Backend) -> Result<Box<dyn Stepper>, RunError> {
+    match backend {
+        Backend::Cpu => Ok(Box::new(CpuStepper)),
+        Backend::Gpu => Err(RunError::Backend("this program was built without the gpu backend".into())),
+    }
 }
 
 /// What the recorders act on next, to cut the run into chunks that a stepper advances at

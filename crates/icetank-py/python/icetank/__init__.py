@@ -162,8 +162,10 @@ class Case:
         The GIL is released while the engine works; the progress bar goes to the terminal
         (stderr). Ctrl-C writes a checkpoint and the outputs so far, then raises
         ``KeyboardInterrupt``; ``open_run(out).resume()`` or ``icetank run --resume OUT`` goes on
-        bit-identically. ``threads`` changes the speed, never the result. ``checkpoint_every``
-        is simulated seconds (``"0.5"``) or wall clock (``"30s"``, ``"10min"``).
+        bit-identically. ``threads`` changes the speed, never the result. ``backend`` is ``"cpu"``
+        (the default) or ``"gpu"`` (a Vulkan adapter with 64-bit float shaders; docs/gpu.md).
+        ``checkpoint_every`` is simulated seconds (``"0.5"``) or wall clock (``"30s"``,
+        ``"10min"``).
         """
         words = ["run", *self._words()]
         words += _flags(

@@ -1,4 +1,3 @@
-#![allow(dead_code)]
 //! The steppers every physics test runs on: the CPU reference, and the GPU one when an adapter
 //! with 64-bit float shaders is present. Without one the GPU half is skipped with a notice,
 //! unless ICETANK_REQUIRE_GPU=1 (CI sets it after installing Mesa's lavapipe), which makes a

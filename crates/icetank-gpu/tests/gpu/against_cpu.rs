@@ -1,6 +1,6 @@
 //! The GPU stepper against the CPU reference on the same worlds.
 
-mod harness;
+use crate::harness;
 
 use icetank_core::bonds::BondParameters;
 use icetank_core::lattice::{add_bonded_sites, hcp_cells};
@@ -180,4 +180,33 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> u64 {
     assert_eq!(kinds(&on_cpu), kinds(&on_gpu));
     eprintln!("crushed away: {:?}", on_cpu.crushed_away());
     on_cpu.crushed_away().0
+}
+
+#[test]
+fn the_standard_problem_agrees_with_the_cpu_after_two_thousand_steps() {
+    let Some(mut gpu) = harness::gpu() else { return };
+    let (nx, ny) = icetank_core::bench::cells_for(3000);
+    let (mut on_cpu, mut on_gpu) =
+        (icetank_core::bench::standard_problem(nx, ny), icetank_core::bench::standard_problem(nx, ny));
+    let (mut a, mut b) = ([LoadSums::default()], [LoadSums::default()]);
+    CpuStepper.advance(&mut on_cpu, 2000, &mut a).unwrap();
+    gpu.advance(&mut on_gpu, 2000, &mut b).unwrap();
+    assert_eq!(on_cpu.broken, on_gpu.broken, "the same bonds fail");
+    let moved = on_cpu
+        .particles
+        .positions
+        .iter()
+        .zip(&on_gpu.particles.positions)
+        .map(|(p, q)| p.distance(*q))
+        .fold(0.0, f64::max);
+    let (la, lb) = (on_cpu.structures[0].load.force, on_gpu.structures[0].load.force);
+    eprintln!(
+        "standard problem, {} elements, {} bonds broken: positions within {moved:.3e} m, load {la} vs {lb} N",
+        on_cpu.particles.len(),
+        on_cpu.broken
+    );
+    assert!(la.length() > 0.0, "the cylinder presses on the ice");
+    assert!(moved <= 1e-9, "positions differ by {moved:.3e} m");
+    assert!((la - lb).length() <= 1e-6 * la.length(), "load {la} vs {lb}");
+    assert!((a[0].force - b[0].force).length() <= 1e-6 * a[0].force.length());
 }

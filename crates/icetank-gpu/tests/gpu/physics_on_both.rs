@@ -2,7 +2,7 @@
 //! reference and the GPU (crates/icetank-core/tests/engine_physics.rs holds the CPU-only
 //! originals, with more cases).
 
-mod harness;
+use crate::harness;
 
 use icetank_core::bonds::{BondParameters, BreakMode};
 use icetank_core::lattice::{add_bonded_sites, hcp_block, hcp_cells, thickness_of};
