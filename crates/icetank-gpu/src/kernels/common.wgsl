@@ -163,6 +163,24 @@ fn spin(i: u32) -> Vec3 {
     return Vec3(state[9u * i + 6u], state[9u * i + 7u], state[9u * i + 8u]);
 }
 
+fn force(i: u32) -> Vec3 {
+    return Vec3(load[6u * i], load[6u * i + 1u], load[6u * i + 2u]);
+}
+
+fn torque(i: u32) -> Vec3 {
+    return Vec3(load[6u * i + 3u], load[6u * i + 4u], load[6u * i + 5u]);
+}
+
+fn store_motion(i: u32, v: Vec3, w: Vec3) {
+    let s = 9u * i;
+    state[s + 3u] = v.x;
+    state[s + 4u] = v.y;
+    state[s + 5u] = v.z;
+    state[s + 6u] = w.x;
+    state[s + 7u] = w.y;
+    state[s + 8u] = w.z;
+}
+
 fn radius(i: u32) -> Real {
     return props[4u * i];
 }

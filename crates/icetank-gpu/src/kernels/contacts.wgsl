@@ -55,11 +55,11 @@ fn contacts(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
     contact_hist[4u * k + 1u] = res.spring.y;
     contact_hist[4u * k + 2u] = res.spring.z;
     contact_hist[4u * k + 3u] = res.crushed;
-    let torque = cross3(xc - pi, res.force);
+    let on_first = cross3(xc - pi, res.force);
     contact_out[6u * k] = res.force.x;
     contact_out[6u * k + 1u] = res.force.y;
     contact_out[6u * k + 2u] = res.force.z;
-    contact_out[6u * k + 3u] = torque.x;
-    contact_out[6u * k + 4u] = torque.y;
-    contact_out[6u * k + 5u] = torque.z;
+    contact_out[6u * k + 3u] = on_first.x;
+    contact_out[6u * k + 4u] = on_first.y;
+    contact_out[6u * k + 5u] = on_first.z;
 }

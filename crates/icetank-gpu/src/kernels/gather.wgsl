@@ -5,6 +5,8 @@
 // slots, so the sum is the same however the invocations are scheduled.
 
 // The first element of a pair gets (F, M), the second (−F, −M + d × F), d from first to second.
+// (Bonds and contacts read different buffers; WGSL passes no storage pointers to functions, so
+// the two gathers are written out twice.)
 struct Sum {
     force: Vec3,
     torque: Vec3,
@@ -16,15 +18,15 @@ fn bond_entries(i: u32) -> Sum {
     for (var e = bond_inc_start[i]; e < bond_inc_start[i + 1u]; e++) {
         let entry = bond_inc[e];
         let k = entry >> 1u;
-        let force = Vec3(bond_out[6u * k], bond_out[6u * k + 1u], bond_out[6u * k + 2u]);
-        let torque = Vec3(bond_out[6u * k + 3u], bond_out[6u * k + 4u], bond_out[6u * k + 5u]);
+        let fk = Vec3(bond_out[6u * k], bond_out[6u * k + 1u], bond_out[6u * k + 2u]);
+        let mk = Vec3(bond_out[6u * k + 3u], bond_out[6u * k + 4u], bond_out[6u * k + 5u]);
         if (entry & 1u) == 0u {
-            f = f + force;
-            t = t + torque;
+            f = f + fk;
+            t = t + mk;
         } else {
             let d = position(bond_pairs[2u * k + 1u]) - position(bond_pairs[2u * k]);
-            f = f - force;
-            t = t + (cross3(d, force) - torque);
+            f = f - fk;
+            t = t + (cross3(d, fk) - mk);
         }
     }
     return Sum(f, t);
@@ -36,15 +38,15 @@ fn contact_entries(i: u32) -> Sum {
     for (var e = contact_inc_start[i]; e < contact_inc_start[i + 1u]; e++) {
         let entry = contact_inc[e];
         let k = entry >> 1u;
-        let force = Vec3(contact_out[6u * k], contact_out[6u * k + 1u], contact_out[6u * k + 2u]);
-        let torque = Vec3(contact_out[6u * k + 3u], contact_out[6u * k + 4u], contact_out[6u * k + 5u]);
+        let fk = Vec3(contact_out[6u * k], contact_out[6u * k + 1u], contact_out[6u * k + 2u]);
+        let mk = Vec3(contact_out[6u * k + 3u], contact_out[6u * k + 4u], contact_out[6u * k + 5u]);
         if (entry & 1u) == 0u {
-            f = f + force;
-            t = t + torque;
+            f = f + fk;
+            t = t + mk;
         } else {
             let d = position(contact_pairs[2u * k + 1u]) - position(contact_pairs[2u * k]);
-            f = f - force;
-            t = t + (cross3(d, force) - torque);
+            f = f - fk;
+            t = t + (cross3(d, fk) - mk);
         }
     }
     return Sum(f, t);
@@ -151,9 +153,9 @@ fn gather(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
             let drag_h = params.water_drag_h * side * length3(uh) * uh;
             let drag_v = params.water_drag_v * below * abs(u.z) * u.z;
             let r5 = r * ((r * r) * (r * r));
-            let torque = params.water_drag_r * r5 * length3(w) * fraction * w;
+            let drag_torque = params.water_drag_r * r5 * length3(w) * fraction * w;
             f = f + (Vec3(drag_h.x, drag_h.y, drag_v) + Vec3(0.0lf, 0.0lf, buoyancy));
-            t = t + torque;
+            t = t + drag_torque;
         }
     }
     load[6u * i] = f.x;

@@ -14,10 +14,8 @@ fn kick_drift(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     var w = spin(i);
     let kind = kinds[i];
     if kind == FREE {
-        let f = Vec3(load[6u * i], load[6u * i + 1u], load[6u * i + 2u]);
-        let t = Vec3(load[6u * i + 3u], load[6u * i + 4u], load[6u * i + 5u]);
-        v = v + f * (half / mass(i));
-        w = w + t * (half / inertia(i));
+        v = v + force(i) * (half / mass(i));
+        w = w + torque(i) * (half / inertia(i));
         x = x + v * dt;
     } else if kind == PRESCRIBED {
         x = x + v * dt;
@@ -25,16 +23,10 @@ fn kick_drift(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
         v = ZERO3;
         w = ZERO3;
     }
-    let s = 9u * i;
-    state[s] = x.x;
-    state[s + 1u] = x.y;
-    state[s + 2u] = x.z;
-    state[s + 3u] = v.x;
-    state[s + 4u] = v.y;
-    state[s + 5u] = v.z;
-    state[s + 6u] = w.x;
-    state[s + 7u] = w.y;
-    state[s + 8u] = w.z;
+    state[9u * i] = x.x;
+    state[9u * i + 1u] = x.y;
+    state[9u * i + 2u] = x.z;
+    store_motion(i, v, w);
 }
 
 @compute @workgroup_size(64)
@@ -44,17 +36,7 @@ fn kick(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
     let half = 0.5lf * params.dt;
-    let f = Vec3(load[6u * i], load[6u * i + 1u], load[6u * i + 2u]);
-    let t = Vec3(load[6u * i + 3u], load[6u * i + 4u], load[6u * i + 5u]);
-    let v = velocity(i) + f * (half / mass(i));
-    let w = spin(i) + t * (half / inertia(i));
-    let s = 9u * i;
-    state[s + 3u] = v.x;
-    state[s + 4u] = v.y;
-    state[s + 5u] = v.z;
-    state[s + 6u] = w.x;
-    state[s + 7u] = w.y;
-    state[s + 8u] = w.z;
+    store_motion(i, velocity(i) + force(i) * (half / mass(i)), spin(i) + torque(i) * (half / inertia(i)));
 }
 
 // An element crushed to half its radius, summed over its contacts with elements (each its

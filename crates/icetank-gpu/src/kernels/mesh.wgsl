@@ -311,11 +311,11 @@ fn mesh(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     mesh_dyn[h + 1u] = res.spring.y;
     mesh_dyn[h + 2u] = res.spring.z;
     mesh_dyn[h + 3u] = res.crushed;
-    let torque = cross3(arm, res.force);
+    let on_element = cross3(arm, res.force);
     let moment = cross3(c.point, -res.force);
     let o = header(s, H_OUTPUT) + OUTPUT * k;
     let values = array<Real, 12>(
-        res.force.x, res.force.y, res.force.z, torque.x, torque.y, torque.z, moment.x, moment.y, moment.z,
+        res.force.x, res.force.y, res.force.z, on_element.x, on_element.y, on_element.z, moment.x, moment.y, moment.z,
         res.normal_force, 1.0lf, f64(c.triangle),
     );
     for (var m = 0u; m < OUTPUT; m++) {
@@ -331,8 +331,8 @@ fn mesh_apply(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     if halted() || i >= count(params.n_particles) {
         return;
     }
-    var f = Vec3(load[6u * i], load[6u * i + 1u], load[6u * i + 2u]);
-    var t = Vec3(load[6u * i + 3u], load[6u * i + 4u], load[6u * i + 5u]);
+    var f = force(i);
+    var t = torque(i);
     var touched = false;
     for (var s = 0u; s < structures(); s++) {
         let list = header(s, H_ACTIVE);
