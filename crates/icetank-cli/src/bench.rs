@@ -18,9 +18,9 @@ pub struct BenchArgs {
     warmup: u64,
     #[arg(long)]
     threads: Option<usize>,
-    /// Where the step runs: cpu or gpu (docs/gpu.md).
-    #[arg(long, value_name = "cpu|gpu", default_value = "cpu")]
-    backend: String,
+    /// Where the step runs (docs/gpu.md).
+    #[arg(long, value_enum, default_value = "cpu")]
+    backend: crate::BackendArg,
     #[arg(long)]
     json: bool,
 }
@@ -41,11 +41,7 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
     // The process before the problem exists (binary, thread pool): what the elements add is
     // the peak above it.
     let baseline = status_bytes("VmRSS:");
-    let backend = match a.backend.as_str() {
-        "cpu" => icetank_io::case::Backend::Cpu,
-        "gpu" => icetank_io::case::Backend::Gpu,
-        other => return Err(Failure::Input(format!("--backend {other}: give cpu or gpu"))),
-    };
+    let backend = a.backend.backend();
     let (nx, ny) = cells_for(a.particles);
     let mut w = standard_problem(nx, ny);
     let n = w.particles.len();

@@ -75,17 +75,35 @@ pub struct CaseArgs {
     /// Let a run.dt above the critical time step through.
     #[arg(long)]
     pub force: bool,
-    /// Where the step runs: cpu or gpu (the case key run.backend; docs/gpu.md).
-    #[arg(long, value_name = "cpu|gpu")]
-    pub backend: Option<String>,
+    /// Where the step runs (the case key run.backend; docs/gpu.md).
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendArg>,
+}
+
+/// `--backend`: the values of `run.backend`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackendArg {
+    /// The CPU's threads (the default).
+    Cpu,
+    /// A Vulkan GPU with 64-bit float shaders.
+    Gpu,
+}
+
+impl BackendArg {
+    pub fn backend(self) -> icetank_io::case::Backend {
+        match self {
+            BackendArg::Cpu => icetank_io::case::Backend::Cpu,
+            BackendArg::Gpu => icetank_io::case::Backend::Gpu,
+        }
+    }
 }
 
 impl CaseArgs {
     /// The overrides, with `--backend` as the last of them (`run.backend`).
     pub fn with_backend(&self) -> Vec<String> {
         let mut sets = self.sets.clone();
-        if let Some(b) = &self.backend {
-            sets.push(format!("run.backend=\"{b}\""));
+        if let Some(b) = self.backend {
+            sets.push(format!("run.backend=\"{}\"", b.backend().as_str()));
         }
         sets
     }

@@ -835,6 +835,9 @@ fn without_a_qualifying_gpu_the_gpu_backend_is_refused_naming_what_was_found() {
     );
     let out = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--backend", "tpu"]);
     assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("possible values: cpu, gpu"));
+    let out = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--set", "run.backend=\"tpu\""]);
+    assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("expected `cpu` or `gpu`"));
 }
 
