@@ -443,11 +443,13 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
 pub fn make_stepper(backend: icetank_io::case::Backend) -> Result<Box<dyn Stepper>, RunError> {
     match backend {
         icetank_io::case::Backend::Cpu => icetank_io::runner::cpu_stepper(backend),
-        icetank_io::case::Backend::Gpu => {
-            let gpu = icetank_gpu::Gpu::open().map_err(|e| RunError::Backend(e.to_string()))?;
-            Ok(Box::new(icetank_gpu::GpuStepper::new(gpu).map_err(RunError::from_stepper)?))
-        }
+        icetank_io::case::Backend::Gpu => Ok(Box::new(gpu_stepper()?)),
     }
+}
+
+fn gpu_stepper() -> Result<icetank_gpu::GpuStepper, RunError> {
+    let gpu = icetank_gpu::Gpu::open().map_err(|e| RunError::Backend(e.to_string()))?;
+    icetank_gpu::GpuStepper::new(gpu).map_err(RunError::from_stepper)
 }
 
 /// The GPU a stepper runs on, and the device memory the world's state takes there, bytes.
@@ -460,12 +462,15 @@ pub(crate) fn open_stepper(
     backend: icetank_io::case::Backend,
     world: &icetank_core::World,
 ) -> CliResult<(Box<dyn Stepper>, Option<GpuInfo>)> {
-    let stepper = make_stepper(backend).map_err(|e| Failure::Input(e.to_string()))?;
-    if backend == icetank_io::case::Backend::Cpu {
-        return Ok((stepper, None));
+    let input = |e: RunError| Failure::Input(e.to_string());
+    match backend {
+        icetank_io::case::Backend::Cpu => Ok((make_stepper(backend).map_err(input)?, None)),
+        icetank_io::case::Backend::Gpu => {
+            let stepper = gpu_stepper().map_err(input)?;
+            let info = (stepper.adapter().clone(), icetank_gpu::GpuStepper::memory_needed(world));
+            Ok((Box::new(stepper), Some(info)))
+        }
     }
-    let adapter = icetank_gpu::Gpu::open().map_err(|e| Failure::Input(e.to_string()))?.adapter;
-    Ok((stepper, Some((adapter, icetank_gpu::GpuStepper::memory_needed(world)))))
 }
 
 /// Seconds per step of `w` on `stepper`, the median of five timed batches after a warm-up.

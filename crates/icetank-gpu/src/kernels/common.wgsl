@@ -171,6 +171,15 @@ fn torque(i: u32) -> Vec3 {
     return Vec3(load[6u * i + 3u], load[6u * i + 4u], load[6u * i + 5u]);
 }
 
+fn store_load(i: u32, f: Vec3, t: Vec3) {
+    load[6u * i] = f.x;
+    load[6u * i + 1u] = f.y;
+    load[6u * i + 2u] = f.z;
+    load[6u * i + 3u] = t.x;
+    load[6u * i + 4u] = t.y;
+    load[6u * i + 5u] = t.z;
+}
+
 fn store_motion(i: u32, v: Vec3, w: Vec3) {
     let s = 9u * i;
     state[s + 3u] = v.x;
@@ -270,4 +279,54 @@ fn contact_law(
         spring = spring * (cap / sqrt(len2));
     }
     return ContactResult(normal * normal_force + spring, normal_force, spring, crushed);
+}
+
+// The structures' layout (mesh.wgsl): mesh_topo starts with the structure count and a header
+// of HEADER words per structure (offsets into mesh_topo, mesh_geom, mesh_dyn and mesh_motion).
+const HEADER: u32 = 16u;
+const H_VERTICES: u32 = 0u; // mesh_geom, 3 per vertex (the structure's own frame)
+const H_NORMALS: u32 = 1u; // mesh_geom, 3 per triangle
+const H_TRIANGLES: u32 = 2u; // mesh_topo, 3 vertex indices per triangle
+const H_TRIANGLE_EDGES: u32 = 3u; // mesh_topo, 3 edge indices per triangle
+const H_EDGE_VALENCE: u32 = 4u; // mesh_topo
+const H_VERTEX_VALENCE: u32 = 5u; // mesh_topo
+const H_ACTIVE: u32 = 6u; // mesh_topo: candidate elements, ascending
+const H_ACTIVE_COUNT: u32 = 7u;
+const H_START: u32 = 8u; // mesh_topo: candidate k's triangles are cand_tris[start[k]..start[k+1]]
+const H_CAND_TRIS: u32 = 9u; // mesh_topo
+const H_HISTORY: u32 = 10u; // mesh_dyn, 4 per candidate: spring, crushed depth
+const H_OUTPUT: u32 = 11u; // mesh_dyn, OUTPUT per candidate
+const H_CLOSED: u32 = 12u;
+const H_MOTION: u32 = 13u; // mesh_motion: position, velocity (6) per step of the batch
+const H_LOAD: u32 = 14u; // mesh_motion: accumulated load (7), then the last step's (7)
+const H_FRICTION: u32 = 15u; // mesh_geom: μ of the structure
+
+fn header(s: u32, field: u32) -> u32 {
+    return mesh_topo[1u + HEADER * s + field];
+}
+
+fn structures() -> u32 {
+    return mesh_topo[0];
+}
+
+const NONE: u32 = 0xffffffffu;
+
+// Element i's slot in structure s's ascending candidate list (bisection), or NONE.
+fn candidate_of(s: u32, i: u32) -> u32 {
+    let list = header(s, H_ACTIVE);
+    let n = header(s, H_ACTIVE_COUNT);
+    var lo = 0u;
+    var hi = n;
+    while lo < hi {
+        let mid = (lo + hi) / 2u;
+        if mesh_topo[list + mid] < i {
+            lo = mid + 1u;
+        } else {
+            hi = mid;
+        }
+    }
+    if lo < n && mesh_topo[list + lo] == i {
+        return lo;
+    }
+    return NONE;
 }

@@ -158,10 +158,5 @@ fn gather(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
             t = t + drag_torque;
         }
     }
-    load[6u * i] = f.x;
-    load[6u * i + 1u] = f.y;
-    load[6u * i + 2u] = f.z;
-    load[6u * i + 3u] = t.x;
-    load[6u * i + 4u] = t.y;
-    load[6u * i + 5u] = t.z;
+    store_load(i, f, t);
 }

@@ -58,22 +58,10 @@ fn crush_watch(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
             depth = depth + crushed * ri / (ri + radius(j));
         }
     }
-    for (var s = 0u; s < mesh_topo[0]; s++) {
-        let h = 1u + 16u * s;
-        let list = mesh_topo[h + 6u];
-        let n = mesh_topo[h + 7u];
-        var lo = 0u;
-        var hi = n;
-        while lo < hi {
-            let mid = (lo + hi) / 2u;
-            if mesh_topo[list + mid] < i {
-                lo = mid + 1u;
-            } else {
-                hi = mid;
-            }
-        }
-        if lo < n && mesh_topo[list + lo] == i {
-            depth = depth + max(mesh_dyn[mesh_topo[h + 10u] + 4u * lo + 3u], 0.0lf);
+    for (var s = 0u; s < structures(); s++) {
+        let k = candidate_of(s, i);
+        if k != NONE {
+            depth = depth + max(mesh_dyn[header(s, H_HISTORY) + 4u * k + 3u], 0.0lf);
         }
     }
     if depth >= 0.5lf * ri {

@@ -7,26 +7,7 @@
 // the one of walls, k_n = π E_p R. Then each element adds what its structures put on it, in
 // structure order, and one workgroup per structure sums the structure load in a fixed tree.
 //
-// Layout: mesh_topo starts with the structure count and a header of HEADER words per
-// structure (offsets into mesh_topo, mesh_geom, mesh_dyn and mesh_motion).
-
-const HEADER: u32 = 16u;
-const H_VERTICES: u32 = 0u; // mesh_geom, 3 per vertex (the structure's own frame)
-const H_NORMALS: u32 = 1u; // mesh_geom, 3 per triangle
-const H_TRIANGLES: u32 = 2u; // mesh_topo, 3 vertex indices per triangle
-const H_TRIANGLE_EDGES: u32 = 3u; // mesh_topo, 3 edge indices per triangle
-const H_EDGE_VALENCE: u32 = 4u; // mesh_topo
-const H_VERTEX_VALENCE: u32 = 5u; // mesh_topo
-const H_ACTIVE: u32 = 6u; // mesh_topo: candidate elements, ascending
-const H_ACTIVE_COUNT: u32 = 7u;
-const H_START: u32 = 8u; // mesh_topo: candidate k's triangles are cand_tris[start[k]..start[k+1]]
-const H_CAND_TRIS: u32 = 9u; // mesh_topo
-const H_HISTORY: u32 = 10u; // mesh_dyn, 4 per candidate: spring, crushed depth
-const H_OUTPUT: u32 = 11u; // mesh_dyn, OUTPUT per candidate
-const H_CLOSED: u32 = 12u;
-const H_MOTION: u32 = 13u; // mesh_motion: position, velocity (6) per step of the batch
-const H_LOAD: u32 = 14u; // mesh_motion: accumulated load (7), then the last step's (7)
-const H_FRICTION: u32 = 15u; // mesh_geom: μ of the structure
+// Layout: common.wgsl (HEADER and its fields).
 
 // Per candidate: force (3), torque on the element (3), moment on the structure (3), normal
 // force, in contact (0 or 1), panel (the deepest triangle).
@@ -36,14 +17,6 @@ const MAX_FEATURES: u32 = 32u;
 const FACE: u32 = 0u;
 const EDGE: u32 = 1u;
 const VERTEX: u32 = 2u;
-
-fn header(s: u32, field: u32) -> u32 {
-    return mesh_topo[1u + HEADER * s + field];
-}
-
-fn structures() -> u32 {
-    return mesh_topo[0];
-}
 
 fn vertex(s: u32, v: u32) -> Vec3 {
     let o = header(s, H_VERTICES) + 3u * v;
@@ -323,8 +296,7 @@ fn mesh(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
 }
 
-// Each element adds what every structure puts on it, in structure order (its candidate slot
-// found by bisection in the ascending candidate list).
+// Each element adds what every structure puts on it, in structure order.
 @compute @workgroup_size(64)
 fn mesh_apply(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let i = item(gid, groups);
@@ -335,19 +307,9 @@ fn mesh_apply(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     var t = torque(i);
     var touched = false;
     for (var s = 0u; s < structures(); s++) {
-        let list = header(s, H_ACTIVE);
-        var lo = 0u;
-        var hi = header(s, H_ACTIVE_COUNT);
-        while lo < hi {
-            let mid = (lo + hi) / 2u;
-            if mesh_topo[list + mid] < i {
-                lo = mid + 1u;
-            } else {
-                hi = mid;
-            }
-        }
-        if lo < header(s, H_ACTIVE_COUNT) && mesh_topo[list + lo] == i {
-            let o = header(s, H_OUTPUT) + OUTPUT * lo;
+        let k = candidate_of(s, i);
+        if k != NONE {
+            let o = header(s, H_OUTPUT) + OUTPUT * k;
             if mesh_dyn[o + 10u] != 0.0lf {
                 f = f + Vec3(mesh_dyn[o], mesh_dyn[o + 1u], mesh_dyn[o + 2u]);
                 t = t + Vec3(mesh_dyn[o + 3u], mesh_dyn[o + 4u], mesh_dyn[o + 5u]);
@@ -356,12 +318,7 @@ fn mesh_apply(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
         }
     }
     if touched {
-        load[6u * i] = f.x;
-        load[6u * i + 1u] = f.y;
-        load[6u * i + 2u] = f.z;
-        load[6u * i + 3u] = t.x;
-        load[6u * i + 4u] = t.y;
-        load[6u * i + 5u] = t.z;
+        store_load(i, f, t);
     }
 }
 
