@@ -41,11 +41,12 @@ bondfrac=$(grep -A 12 "^Loop time" "$work/log.lammps" | tail -12 | grep "^Bond" 
 
 ice=$(./target/release/icetank bench --particles "$N" --steps "$STEPS" --warmup "$WARMUP" --threads "$CORES" --json)
 ice_rate=$(echo "$ice" | python3 -c "import json,sys; print(json.load(sys.stdin)['particle_steps_per_s'])")
+ice_kernel=$(echo "$ice" | python3 -c "import json,sys; print(json.load(sys.stdin)['kernel'])")
 ice_broken=$(echo "$ice" | python3 -c "import json,sys; d=json.load(sys.stdin); print(d['broken_bonds_after_warmup'], d['broken_bonds'], d['n_bonds'])")
 
 echo "standard problem, $lmp_atoms elements ($NX × $NY cells), $STEPS steps after $WARMUP warm-up, $CORES cores"
 printf "LAMMPS  (%s MPI ranks): %.4e particle-steps/s  (bond share of the step: %s%%)\n" "$CORES" "$lmp_rate" "${bondfrac:-?}"
-printf "icetank (%s threads):   %.4e particle-steps/s\n" "$CORES" "$ice_rate"
+printf "icetank (%s threads, %s kernel):   %.4e particle-steps/s\n" "$CORES" "$ice_kernel" "$ice_rate"
 python3 -c "print('ratio icetank / LAMMPS: %.2f' % ($ice_rate/$lmp_rate))"
 python3 -c "
 b0=float('${bonds0}') if '${bonds0}'!='?' else float('nan'); bw=float('${bw}'); be=float('${be}')

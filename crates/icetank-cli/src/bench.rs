@@ -21,6 +21,10 @@ pub struct BenchArgs {
     /// Where the step runs (docs/gpu.md).
     #[arg(long, value_enum, default_value = "cpu")]
     backend: crate::BackendArg,
+    /// CPU kernel of the bond pass (scalar, avx2, avx512; default: the fastest this processor
+    /// runs). Every kernel gives the same bits.
+    #[arg(long)]
+    kernel: Option<icetank_core::kernel::Kernel>,
     #[arg(long)]
     json: bool,
 }
@@ -44,6 +48,10 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
     let backend = a.backend.backend();
     let (nx, ny) = cells_for(a.particles);
     let mut w = standard_problem(nx, ny);
+    if let Some(k) = a.kernel {
+        w.set_kernel(k).map_err(|e| Failure::Input(format!("--kernel: {e}")))?;
+    }
+    let kernel = (backend == icetank_io::case::Backend::Cpu).then(|| w.kernel().as_str());
     let n = w.particles.len();
     let (mut stepper, gpu) = crate::open_stepper(backend, &w)?;
     let mut loads = [icetank_core::stepper::LoadSums::default()];
@@ -76,6 +84,7 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
             "particle_steps_per_s": rate,
             "backend": stepper.backend(),
             "device": stepper.device(),
+            "kernel": kernel,
             "device_memory_bytes": gpu.as_ref().map(|g| g.1),
             "threads": threads,
             "n_particles": n,
@@ -99,7 +108,7 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
         "standard problem: {n} elements ({nx} × {ny} cells × 10), {} bonds, on {}",
         w.bonds.len(),
         match &gpu {
-            None => format!("{threads} thread(s)"),
+            None => format!("{threads} thread(s), the {} kernel", w.kernel()),
             Some((adapter, bytes)) => format!("the GPU {adapter}, {:.0} MB of device memory", *bytes as f64 / 1e6),
         }
     );

@@ -26,7 +26,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 #[command(
     name = "icetank",
     version,
-    long_version = LONG_VERSION,
     about = "A numerical ice tank: bonded-sphere DEM of model ice against towed structures"
 )]
 struct Cli {
@@ -34,13 +33,32 @@ struct Cli {
     command: Command,
 }
 
-/// `icetank --version`: the version, the commit, the backends compiled in and the CPU kernel.
-pub const LONG_VERSION: &str = concat!(
-    env!("CARGO_PKG_VERSION"),
-    "\ncommit: ",
-    env!("ICETANK_GIT_COMMIT"),
-    "\nbackends: cpu, gpu (wgpu on Vulkan, f64 shaders)\nCPU kernel: scalar f64 (rayon threads)"
-);
+/// `icetank --version`: the version, the commit, the backends compiled in, and the CPU
+/// kernels of the bond pass with the one this processor runs.
+pub fn long_version() -> String {
+    use icetank_core::kernel::Kernel;
+    let names = |ks: &[Kernel]| ks.iter().map(|k| k.as_str()).collect::<Vec<_>>().join(", ");
+    format!(
+        "{}\ncommit: {}\nbackends: cpu, gpu (wgpu on Vulkan, f64 shaders)\nCPU kernels: {} (f64, rayon threads); \
+         this processor runs: {}, and uses {}",
+        env!("CARGO_PKG_VERSION"),
+        env!("ICETANK_GIT_COMMIT"),
+        names(&Kernel::ALL),
+        names(&Kernel::available()),
+        Kernel::detect()
+    )
+}
+
+/// The parser, with the version text of this processor.
+fn parse<I, T>(args: I) -> Result<Cli, clap::Error>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    use clap::{CommandFactory, FromArgMatches};
+    let matches = Cli::command().long_version(long_version()).try_get_matches_from(args)?;
+    Cli::from_arg_matches(&matches)
+}
 
 #[derive(Subcommand)]
 enum Command {
@@ -214,7 +232,7 @@ where
     T: Into<std::ffi::OsString> + Clone,
 {
     INSTALL_SIGNAL_HANDLER.store(true, Ordering::SeqCst);
-    let cli = Cli::parse_from(args);
+    let cli = parse(args).unwrap_or_else(|e| e.exit());
     match dispatch(cli) {
         Ok(()) => 0,
         Err(Failure::Input(m)) => {
@@ -239,7 +257,7 @@ where
     T: Into<std::ffi::OsString> + Clone,
 {
     let words = std::iter::once(std::ffi::OsString::from("icetank")).chain(args.into_iter().map(Into::into));
-    let cli = Cli::try_parse_from(words).map_err(|e| {
+    let cli = parse(words).map_err(|e| {
         // clap's first paragraph (what is wrong, and the valid values where it knows them).
         let text = e.render().to_string();
         let first = text.split("\n\n").next().unwrap_or("").trim();

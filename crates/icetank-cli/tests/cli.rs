@@ -178,6 +178,8 @@ fn a_run_writes_a_directory_a_user_can_open() {
     ] {
         assert!(summary.get(key).is_some(), "summary lacks {key}");
     }
+    let kernel = summary["kernel"].as_str().unwrap_or_default();
+    assert!(["scalar", "avx2", "avx512"].contains(&kernel), "summary.json names the CPU kernel: {kernel:?}");
     for c in ["fx", "fy", "fz", "mx", "my", "mz"] {
         for s in ["mean", "std", "max", "min", "mean_peak"] {
             assert!(summary["load"][c][s].is_number(), "load.{c}.{s}");
@@ -656,12 +658,40 @@ fn files_of_another_format_are_refused_with_who_wrote_them() {
     expect_input_error(&["check", case.to_str().unwrap()], &["version", "newer icetank", "reads case-file version 1"]);
 }
 
+/// `bench` names its kernel; the scalar kernel and the fastest give the same bits (the same
+/// failures), and an unknown or unavailable kernel is an input error.
+#[test]
+fn bench_runs_each_kernel_and_names_it() {
+    let bench = |kernel: Option<&str>| -> serde_json::Value {
+        let mut args = vec!["bench", "--particles", "600", "--steps", "150", "--warmup", "3000", "--json"];
+        if let Some(k) = kernel {
+            args.extend(["--kernel", k]);
+        }
+        let out = icetank(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let scalar = bench(Some("scalar"));
+    let fastest = bench(None);
+    assert_eq!(scalar["kernel"], "scalar");
+    assert!(["scalar", "avx2", "avx512"].contains(&fastest["kernel"].as_str().unwrap()), "{fastest}");
+    assert!(scalar["broken_bonds"].as_u64().unwrap() > 0, "the cylinder breaks bonds: {scalar}");
+    assert_eq!(scalar["broken_bonds"], fastest["broken_bonds"]);
+    expect_input_error(&["bench", "--kernel", "sse9"], &["sse9", "expected scalar, avx2 or avx512"]);
+}
+
 #[test]
 fn the_version_names_the_commit_the_backends_and_the_kernel() {
     let out = icetank(&["--version"]);
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
-    for want in [env!("CARGO_PKG_VERSION"), "commit: ", "backends: cpu", "CPU kernel: scalar"] {
+    for want in [
+        env!("CARGO_PKG_VERSION"),
+        "commit: ",
+        "backends: cpu",
+        "CPU kernels: scalar, avx2, avx512",
+        "this processor runs: scalar",
+    ] {
         assert!(text.contains(want), "{text}");
     }
 }

@@ -1,9 +1,11 @@
 //! Kernel benchmarks on the standard bonded problem (icetank_core::bench) at 10k and 100k
-//! elements: bond pass, contact pass, neighbour rebuild, full step.
+//! elements: bond pass and full step with each kernel this processor runs, contact pass,
+//! neighbour rebuild.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use icetank_core::Phase;
 use icetank_core::bench::{cells_for, standard_problem};
+use icetank_core::kernel::Kernel;
 
 fn kernels(c: &mut Criterion) {
     for n in [10_000usize, 100_000] {
@@ -15,13 +17,24 @@ fn kernels(c: &mut Criterion) {
         let mut group = c.benchmark_group(format!("standard_{n}"));
         group.sample_size(20);
         group.throughput(Throughput::Elements(elements));
-        for (name, phase) in [("bonds", Phase::Bonds), ("contacts", Phase::Contacts), ("neighbours", Phase::Neighbours)]
-        {
+        for kernel in Kernel::available() {
+            let mut w = world.clone();
+            w.set_kernel(kernel).expect("available");
+            group.bench_function(BenchmarkId::new(format!("bonds_{kernel}"), elements), |b| {
+                b.iter(|| w.run_phase(Phase::Bonds))
+            });
+        }
+        for (name, phase) in [("contacts", Phase::Contacts), ("neighbours", Phase::Neighbours)] {
             let mut w = world.clone();
             group.bench_function(BenchmarkId::new(name, elements), |b| b.iter(|| w.run_phase(phase)));
         }
-        let mut w = world.clone();
-        group.bench_function(BenchmarkId::new("step", elements), |b| b.iter(|| w.step().expect("stable")));
+        for kernel in Kernel::available() {
+            let mut w = world.clone();
+            w.set_kernel(kernel).expect("available");
+            group.bench_function(BenchmarkId::new(format!("step_{kernel}"), elements), |b| {
+                b.iter(|| w.step().expect("stable"))
+            });
+        }
         group.finish();
     }
 }

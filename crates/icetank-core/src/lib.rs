@@ -37,6 +37,7 @@ pub mod calibration;
 pub mod contact;
 pub mod energy;
 pub mod integrator;
+pub mod kernel;
 pub mod lattice;
 pub mod math;
 pub mod neighbour;

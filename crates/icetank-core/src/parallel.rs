@@ -117,8 +117,13 @@ impl Permutation {
     }
 
     pub fn apply<T>(&self, v: &mut [T]) {
+        debug_assert_eq!(v.len(), self.order.len());
+        self.apply_by_swaps(|a, b| v.swap(a, b));
+    }
+
+    /// The same on any store that can swap two of its slots.
+    pub fn apply_by_swaps(&self, mut swap: impl FnMut(usize, usize)) {
         let n = self.order.len();
-        debug_assert_eq!(v.len(), n);
         let mut done = vec![false; n];
         for start in 0..n {
             if done[start] {
@@ -132,7 +137,7 @@ impl Permutation {
                 if from == start {
                     break;
                 }
-                v.swap(k, from);
+                swap(k, from);
                 k = from;
             }
         }

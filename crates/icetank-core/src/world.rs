@@ -1,12 +1,13 @@
 //! The world: every particle, bond, contact, wall and structure, and the time step.
 
-use crate::bonds::{BondBreak, BondInput, BondOutput, BondParameters, Bonds, Incidence};
+use crate::bonds::{BondBreak, BondOutput, BondParameters, Bonds, Incidence};
 use crate::contact::geometry::{contact_sphere_plane, contact_sphere_sphere};
 use crate::contact::{
     ContactInput, ContactLaw, damping_ratio_for_restitution, effective_mass, sphere_sphere_stiffness,
     sphere_wall_stiffness,
 };
 use crate::energy::{EnergyLedger, EnergyState};
+use crate::kernel::Kernel;
 use crate::math::{PairKey, Real, Vec3};
 use crate::neighbour::{CellGrid, Neighbours, cell_order};
 use crate::parallel::REDUCE_CHUNK;
@@ -209,6 +210,10 @@ pub struct World {
     guard_energy: (Real, u64),
     #[serde(skip)]
     pub timings: PhaseTimes,
+    /// The instruction set of the vectorised passes; not part of the state (a checkpoint
+    /// resumes with the fastest the machine has).
+    #[serde(skip)]
+    kernel: Kernel,
 }
 
 impl World {
@@ -237,7 +242,20 @@ impl World {
             rebuilds_since_reorder: 0,
             guard_energy: (0.0, 0),
             timings: PhaseTimes::default(),
+            kernel: Kernel::detect(),
         }
+    }
+
+    /// The instruction set the vectorised passes run with.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// Runs the vectorised passes with `kernel`; every kernel gives the same bits
+    /// ([`crate::kernel`]). Fails when this processor lacks its instructions.
+    pub fn set_kernel(&mut self, kernel: Kernel) -> Result<(), crate::kernel::KernelError> {
+        self.kernel = crate::kernel::checked(kernel)?;
+        Ok(())
     }
 
     /// Critical time-step estimate of the current state, s.
@@ -522,7 +540,7 @@ impl World {
     /// which neither element is free uses the elements' own masses (the forces are ignored,
     /// but must stay finite).
     #[inline]
-    fn pair_inertia(p: &Particles, i: usize, j: usize) -> (Real, Real) {
+    pub(crate) fn pair_inertia(p: &Particles, i: usize, j: usize) -> (Real, Real) {
         let free = |k: usize| p.kinds[k] == ParticleKind::Free;
         if free(i) || free(j) {
             let m = |k: usize| if free(k) { p.masses[k] } else { f64::INFINITY };
@@ -595,70 +613,32 @@ impl World {
 
     /// Bond update and failure; failures are logged and the pair joins the contact list.
     fn bond_pass(&mut self) {
+        use crate::bonds::pass::{self, PassContext};
         const CHUNK: usize = 1024;
-        let p = &self.particles;
         let law = crate::bonds::BondLaw::new(&self.bond_parameters);
-        let dt = self.params.dt;
-        let time = self.time;
-        let crushing_strength = self.material.crushing_strength.unwrap_or(Real::INFINITY);
+        let kernel = self.kernel;
         let bonds = &mut self.bonds;
-        let (a, b, rest) = (&bonds.a, &bonds.b, &bonds.rest_lengths);
-        type Chunk<'a> = (usize, ((&'a mut [crate::bonds::BondState], &'a mut [BondOutput]), &'a mut [bool]));
-        let chunk_pass = |(ci, ((states, outputs), intact)): Chunk| {
-            let mut broke: Vec<(usize, BondBreak)> = Vec::new();
-            let (mut damped, mut released) = (0.0, 0.0);
-            for (o, ((s, out), ok)) in states.iter_mut().zip(outputs.iter_mut()).zip(intact.iter_mut()).enumerate() {
-                if !*ok {
-                    continue;
-                }
-                let k = ci * CHUNK + o;
-                let (i, j) = (a[k] as usize, b[k] as usize);
-                let (mass, inertia) = Self::pair_inertia(p, i, j);
-                let u = law.update(
-                    *s,
-                    BondInput {
-                        pa: p.positions[i],
-                        pb: p.positions[j],
-                        va: p.velocities[i],
-                        vb: p.velocities[j],
-                        wa: p.angular_velocities[i],
-                        wb: p.angular_velocities[j],
-                        ra: p.radii[i],
-                        rb: p.radii[j],
-                        mass,
-                        inertia,
-                        rest_length: rest[k],
-                        dt,
-                        crushing_strength,
-                    },
-                );
-                *s = u.state;
-                *out = u.output;
-                damped += u.damped;
-                if let Some((mode, sigma, tau)) = u.failure {
-                    *ok = false;
-                    released += u.released;
-                    broke.push((
-                        k,
-                        BondBreak {
-                            time,
-                            labels: (p.labels[i], p.labels[j]),
-                            position: u.centre,
-                            mode,
-                            normal_stress: sigma,
-                            shear_stress: tau,
-                        },
-                    ));
-                }
-            }
-            (broke, damped, released)
+        let cx = PassContext {
+            law: &law,
+            particles: &self.particles,
+            a: &bonds.a,
+            b: &bonds.b,
+            rest_lengths: &bonds.rest_lengths,
+            dt: self.params.dt,
+            time: self.time,
+            crushing_strength: self.material.crushing_strength.unwrap_or(Real::INFINITY),
         };
+        type Chunk<'a> = (usize, ((&'a mut [crate::bonds::StateBlock], &'a mut [BondOutput]), &'a mut [bool]));
+        let chunk_pass =
+            |(ci, ((states, outputs), intact)): Chunk| pass::chunk(kernel, &cx, ci * CHUNK, states, outputs, intact);
+        const BLOCKS: usize = CHUNK / crate::bonds::BondStates::BLOCK;
         #[cfg(feature = "parallel")]
         let chunks: Vec<ChunkBreaks> = {
             use rayon::prelude::*;
             bonds
                 .states
-                .par_chunks_mut(CHUNK)
+                .blocks_mut()
+                .par_chunks_mut(BLOCKS)
                 .zip(bonds.outputs.par_chunks_mut(CHUNK))
                 .zip(bonds.intact.par_chunks_mut(CHUNK))
                 .enumerate()
@@ -668,7 +648,8 @@ impl World {
         #[cfg(not(feature = "parallel"))]
         let chunks: Vec<ChunkBreaks> = bonds
             .states
-            .chunks_mut(CHUNK)
+            .blocks_mut()
+            .chunks_mut(BLOCKS)
             .zip(bonds.outputs.chunks_mut(CHUNK))
             .zip(bonds.intact.chunks_mut(CHUNK))
             .enumerate()
@@ -979,7 +960,7 @@ impl World {
             let (i, j) = (b.a[k] as usize, b.b[k] as usize);
             if b.intact[k] {
                 let length = p.positions[i].distance(p.positions[j]);
-                crate::bonds::bond_energy(bp, &b.states[k], p.radii[i], p.radii[j], b.rest_lengths[k], length)
+                crate::bonds::bond_energy(bp, &b.states.get(k), p.radii[i], p.radii[j], b.rest_lengths[k], length)
             } else {
                 0.0
             }
@@ -1124,7 +1105,7 @@ impl World {
             let rest = self.bonds.rest_lengths[k];
             held += crate::bonds::bond_energy(
                 &self.bond_parameters,
-                &self.bonds.states[k],
+                &self.bonds.states.get(k),
                 p.radii[a],
                 p.radii[b],
                 rest,
@@ -1175,7 +1156,7 @@ impl World {
 
 /// What one chunk of the bond pass returns: its failures (bond index, event), and the energy
 /// its dashpots and its failures took out, J.
-type ChunkBreaks = (Vec<(usize, BondBreak)>, Real, Real);
+use crate::bonds::pass::ChunkBreaks;
 
 /// Force and moment on one element from its pair entries (bonds or contacts) in incidence
 /// order: the first element of a pair gets (F, M), the second (−F, −M + d × F), d from first to

@@ -4,6 +4,7 @@ mod common;
 
 use common::*;
 use icetank_core::bonds::BreakMode;
+use icetank_core::kernel::Kernel;
 use icetank_core::lattice::{add_bonded_sites, hcp_block, hcp_cells, thickness_of};
 use icetank_core::particles::ParticleKind;
 use icetank_core::water::{Water, submerged_fraction};
@@ -59,10 +60,15 @@ fn block_on_incline_sticks_below_friction_angle_and_slides_above() {
 
 /// Two bonded spheres: A clamped, B prescribed. Returns the world after the break and the
 /// break event.
-fn pull_apart(start_gap: f64, velocity: Vec3) -> (icetank_core::World, icetank_core::bonds::BondBreak, f64) {
+fn pull_apart(
+    start_gap: f64,
+    velocity: Vec3,
+    kernel: Kernel,
+) -> (icetank_core::World, icetank_core::bonds::BondBreak, f64) {
     let r = 0.01;
     let strength = 62e3;
     let mut w = world(1e-5, Vec3::ZERO, strength, 0.2, 0.3);
+    w.set_kernel(kernel).unwrap();
     w.bond_parameters.shear_strength = 40e3;
     let a = sphere(&mut w, Vec3::ZERO, r, ParticleKind::Clamped);
     let b = sphere(&mut w, Vec3::new(2.0 * r, 0.0, 0.0), r, ParticleKind::Prescribed);
@@ -82,7 +88,13 @@ fn pull_apart(start_gap: f64, velocity: Vec3) -> (icetank_core::World, icetank_c
 
 #[test]
 fn bond_breaks_in_tension_at_its_normal_strength() {
-    let (w, e, _) = pull_apart(0.0, Vec3::new(2e-3, 0.0, 0.0));
+    for kernel in Kernel::available() {
+        tension_break(kernel);
+    }
+}
+
+fn tension_break(kernel: Kernel) {
+    let (w, e, _) = pull_apart(0.0, Vec3::new(2e-3, 0.0, 0.0), kernel);
     assert_eq!(e.mode, BreakMode::Tensile);
     // σ from the kinematics at the failing step: E_p (d − d₀) / d₀ (positions of that step).
     let d = w.particles.positions[1].x - w.particles.positions[0].x - 2e-3 * w.params.dt;
@@ -94,9 +106,15 @@ fn bond_breaks_in_tension_at_its_normal_strength() {
 
 #[test]
 fn bond_breaks_in_shear_at_its_shear_strength_raised_by_compression() {
+    for kernel in Kernel::available() {
+        shear_break(kernel);
+    }
+}
+
+fn shear_break(kernel: Kernel) {
     let ks = E / 0.02 / 2.6;
     // Pure shear.
-    let (w, e, _) = pull_apart(0.0, Vec3::new(0.0, 2e-3, 0.0));
+    let (w, e, _) = pull_apart(0.0, Vec3::new(0.0, 2e-3, 0.0), kernel);
     assert_eq!(e.mode, BreakMode::Shear);
     let s = w.particles.positions[1].y - 2e-3 * w.params.dt;
     let tau = ks * s;
@@ -104,7 +122,7 @@ fn bond_breaks_in_shear_at_its_shear_strength_raised_by_compression() {
     let s_free = s;
     // Under compression σ_c: τ^s = σ_b^s + μ_b σ_c.
     let squeeze = 20e3 * 0.02 / E;
-    let (w, e, dist) = pull_apart(-squeeze, Vec3::new(0.0, 2e-3, 0.0));
+    let (w, e, dist) = pull_apart(-squeeze, Vec3::new(0.0, 2e-3, 0.0), kernel);
     assert_eq!(e.mode, BreakMode::Shear);
     let s = w.particles.positions[1].y - 2e-3 * w.params.dt;
     let sigma_c = E * (0.02 - dist) / 0.02;
@@ -116,11 +134,18 @@ fn bond_breaks_in_shear_at_its_shear_strength_raised_by_compression() {
 
 #[test]
 fn bonded_cantilever_deflects_as_euler_bernoulli() {
+    let deflections: Vec<u64> = Kernel::available().into_iter().map(|k| cantilever(k).to_bits()).collect();
+    assert!(deflections.iter().all(|&d| d == deflections[0]), "the kernels disagree: {deflections:?}");
+}
+
+/// The tip deflection of the bonded cantilever with one kernel of the bond pass, m.
+fn cantilever(kernel: Kernel) -> f64 {
     let r = 0.005;
     let layers = 5u32;
     let (cols, rows) = (30usize, 4usize);
     let beam = |load: Vec3| -> (icetank_core::World, Vec<usize>) {
         let mut w = world(2e-5, Vec3::ZERO, 1e12, 0.2, 0.3);
+        w.set_kernel(kernel).unwrap();
         let mut sites = Vec::new();
         for l in 0..layers as usize {
             for j in 0..rows {
@@ -195,10 +220,11 @@ fn bonded_cantilever_deflects_as_euler_bernoulli() {
     let inertia = width * height.powi(3) / 12.0;
     let expect = f_tip * length.powi(3) / (3.0 * modulus * inertia);
     eprintln!(
-        "cantilever: E_p = {E:.3e} Pa, effective E from axial stretch = {modulus:.3e} Pa, L = {length:.4} m, \
-         tip deflection {deflection:.4e} m vs Euler–Bernoulli {expect:.4e} m"
+        "cantilever ({kernel} kernel): E_p = {E:.3e} Pa, effective E from axial stretch = {modulus:.3e} Pa, \
+         L = {length:.4} m, tip deflection {deflection:.4e} m vs Euler–Bernoulli {expect:.4e} m"
     );
-    assert!((deflection / expect - 1.0).abs() < 0.10, "deflection {deflection:.4e} vs {expect:.4e}");
+    assert!((deflection / expect - 1.0).abs() < 0.10, "{kernel}: deflection {deflection:.4e} vs {expect:.4e}");
+    deflection
 }
 
 #[test]
@@ -223,10 +249,17 @@ fn floating_sphere_settles_at_archimedes_draft() {
 
 #[test]
 fn floating_sheet_settles_at_archimedes_draft() {
+    for kernel in Kernel::available() {
+        floating_sheet(kernel);
+    }
+}
+
+fn floating_sheet(kernel: Kernel) {
     let r = 0.01;
     let layers = 5;
     let h = thickness_of(r, layers);
     let mut w = world(4e-5, Vec3::new(0.0, 0.0, -9.81), 1e9, 0.2, 0.3);
+    w.set_kernel(kernel).unwrap();
     w.water = Some(Water::default());
     w.params.background_damping = 15.0;
     let sites = hcp_block(0.2, 0.2, r, layers);
@@ -239,15 +272,22 @@ fn floating_sheet_settles_at_archimedes_draft() {
     let bottom = w.particles.positions.iter().map(|p| p.z).fold(f64::INFINITY, f64::min) - r;
     let draft = -bottom;
     let expect = 920.0 / 1035.0 * h;
-    eprintln!("sheet: h = {h:.4} m, draft {draft:.5} m vs Archimedes {expect:.5} m");
+    eprintln!("sheet ({kernel} kernel): h = {h:.4} m, draft {draft:.5} m vs Archimedes {expect:.5} m");
     assert!((draft / expect - 1.0).abs() < 0.02, "draft {draft} vs {expect}");
     assert_eq!(w.broken, 0);
 }
 
 #[test]
 fn undamped_bonded_lattice_conserves_energy() {
+    for kernel in Kernel::available() {
+        energy_drift(kernel);
+    }
+}
+
+fn energy_drift(kernel: Kernel) {
     let r = 0.01;
     let mut w = world(1.0, Vec3::ZERO, 1e12, 0.2, 0.3);
+    w.set_kernel(kernel).unwrap();
     let sites = hcp_cells(3, 2, r, 3);
     let mut p = std::mem::take(&mut w.particles);
     let mut b = std::mem::take(&mut w.bonds);
@@ -276,7 +316,7 @@ fn undamped_bonded_lattice_conserves_energy() {
     w.run_steps(96_000).unwrap();
     let last = mean_energy(&mut w, 2_000);
     let drift = (last - first).abs() / e0;
-    eprintln!("energy drift over 1e5 steps: {drift:.3e} (E0 = {e0:.4e} J)");
+    eprintln!("energy drift over 1e5 steps ({kernel} kernel): {drift:.3e} (E0 = {e0:.4e} J)");
     assert!(drift < 1e-4, "drift {drift}");
     assert_eq!(w.broken, 0);
 }

@@ -384,11 +384,14 @@ impl GpuStepper {
         let b = &mut world.bonds;
         for k in 0..nb {
             let s = &bond_state[7 * k..7 * k + 7];
-            b.states[k] = BondState {
-                shear_force: Vec3::new(s[0], s[1], s[2]),
-                bend_moment: Vec3::new(s[3], s[4], s[5]),
-                twist_moment: s[6],
-            };
+            b.states.set(
+                k,
+                BondState {
+                    shear_force: Vec3::new(s[0], s[1], s[2]),
+                    bend_moment: Vec3::new(s[3], s[4], s[5]),
+                    twist_moment: s[6],
+                },
+            );
             b.intact[k] = intact[k] != 0;
             b.outputs[k] = BondOutput { force_on_a: vec3(&bond_out, 6 * k), torque_on_a: vec3(&bond_out, 6 * k + 3) };
         }

@@ -87,7 +87,7 @@ pub struct Checkpoint {
 /// format as a little-endian u32 and the version of icetank that wrote it (u16 length, UTF-8),
 /// then the bincode of [`Checkpoint`]. Raise it whenever the world or the recorders change
 /// shape.
-pub const CHECKPOINT_FORMAT: u32 = 3;
+pub const CHECKPOINT_FORMAT: u32 = 4;
 /// The first bytes of every checkpoint since format 2 (format 1 had no header).
 pub const MAGIC: &[u8; 8] = b"ICETANKC";
 

@@ -96,6 +96,10 @@ pub struct Summary {
     pub backend: String,
     #[serde(default)]
     pub device: String,
+    /// The CPU kernel of the bond pass ("scalar", "avx2", "avx512"; icetank_core::kernel),
+    /// on the CPU backend.
+    #[serde(default)]
+    pub kernel: Option<String>,
     pub particle_steps_per_s: f64,
     pub window_s: [f64; 2],
     /// How the window was chosen.
@@ -691,6 +695,7 @@ fn summarise(
         threads,
         backend: backend.to_string(),
         device,
+        kernel: (backend == Backend::Cpu.as_str()).then(|| world.kernel().to_string()),
         particle_steps_per_s: n as f64 * world.steps as f64 / wall.max(1e-9),
         window_s: report.window_s,
         window_rule: choice.rule,

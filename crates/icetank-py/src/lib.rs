@@ -160,8 +160,8 @@ fn read_csv<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>>
 
 /// The version, the commit and the backends of this build (as `icetank --version`).
 #[pyfunction]
-fn version() -> &'static str {
-    icetank::LONG_VERSION
+fn version() -> String {
+    icetank::long_version()
 }
 
 #[pymodule]

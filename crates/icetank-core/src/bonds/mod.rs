@@ -1,5 +1,8 @@
 //! Parallel bonds (Potyondy & Cundall 2004; SPEC §2.4, paper eqs. 1–3): store, update, failure.
 
+mod lanes;
+pub mod pass;
+
 use crate::math::{Real, Vec3, project_keep_length};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -254,13 +257,107 @@ pub fn bond_energy(p: &BondParameters, s: &BondState, ra: Real, rb: Real, rest_l
         + 0.5 * s.bend_moment.length_squared() / (kn * inertia)
 }
 
+/// The springs of eight consecutive bonds, component by component: lane l is bond
+/// `8 · block + l`. The vectorised bond pass loads and stores each component of a block as one
+/// register; unused lanes of the last block stay zero. Aligned as an f64 only: a Vec of
+/// 64-byte-aligned blocks grows by copying (the allocator cannot extend it in place), and that
+/// copy raised the peak memory of building 50,220 elements by 300 B per element.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[repr(C)]
+pub struct StateBlock {
+    /// x, y, z of the shear force on A, N.
+    pub shear_force: [[Real; 8]; 3],
+    /// x, y, z of the bending moment on A, N·m.
+    pub bend_moment: [[Real; 8]; 3],
+    /// Twisting moment on A about the bond axis, N·m.
+    pub twist_moment: [Real; 8],
+}
+
+impl StateBlock {
+    #[inline(always)]
+    pub fn get(&self, l: usize) -> BondState {
+        let v = |c: &[[Real; 8]; 3]| Vec3::new(c[0][l], c[1][l], c[2][l]);
+        BondState {
+            shear_force: v(&self.shear_force),
+            bend_moment: v(&self.bend_moment),
+            twist_moment: self.twist_moment[l],
+        }
+    }
+
+    #[inline(always)]
+    pub fn set(&mut self, l: usize, s: BondState) {
+        for (c, x) in s.shear_force.to_array().into_iter().enumerate() {
+            self.shear_force[c][l] = x;
+        }
+        for (c, x) in s.bend_moment.to_array().into_iter().enumerate() {
+            self.bend_moment[c][l] = x;
+        }
+        self.twist_moment[l] = s.twist_moment;
+    }
+}
+
+/// Every bond's [`BondState`], in [`StateBlock`]s of eight.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BondStates {
+    blocks: Vec<StateBlock>,
+    len: usize,
+}
+
+impl BondStates {
+    /// Bonds per block.
+    pub const BLOCK: usize = 8;
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    #[inline]
+    pub fn get(&self, k: usize) -> BondState {
+        assert!(k < self.len, "bond {k} of {}", self.len);
+        self.blocks[k / Self::BLOCK].get(k % Self::BLOCK)
+    }
+
+    #[inline]
+    pub fn set(&mut self, k: usize, s: BondState) {
+        assert!(k < self.len, "bond {k} of {}", self.len);
+        self.blocks[k / Self::BLOCK].set(k % Self::BLOCK, s);
+    }
+
+    pub fn push(&mut self, s: BondState) {
+        if self.len.is_multiple_of(Self::BLOCK) {
+            self.blocks.push(StateBlock::default());
+        }
+        self.len += 1;
+        self.set(self.len - 1, s);
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = BondState> + '_ {
+        (0..self.len).map(|k| self.get(k))
+    }
+
+    /// The blocks, for the bond pass: bond k is lane k % 8 of block k / 8.
+    pub fn blocks_mut(&mut self) -> &mut [StateBlock] {
+        &mut self.blocks
+    }
+
+    pub fn swap(&mut self, a: usize, b: usize) {
+        let (x, y) = (self.get(a), self.get(b));
+        self.set(a, y);
+        self.set(b, x);
+    }
+}
+
 /// The bond network: topology (element slots, rest lengths) and per-bond state.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Bonds {
     pub a: Vec<u32>,
     pub b: Vec<u32>,
     pub rest_lengths: Vec<Real>,
-    pub states: Vec<BondState>,
+    pub states: BondStates,
     /// False once the bond has failed (bonds are flagged, never deleted).
     pub intact: Vec<bool>,
     pub outputs: Vec<BondOutput>,
@@ -301,9 +398,9 @@ impl Bonds {
         order.apply(&mut self.a);
         order.apply(&mut self.b);
         order.apply(&mut self.rest_lengths);
-        order.apply(&mut self.states);
         order.apply(&mut self.intact);
         order.apply(&mut self.outputs);
+        order.apply_by_swaps(|x, y| self.states.swap(x, y));
         order.into_order()
     }
 

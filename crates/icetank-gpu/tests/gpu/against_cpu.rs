@@ -67,7 +67,7 @@ fn two_thousand_steps_of_a_busy_sheet_agree_with_the_cpu_to_rounding() {
     let force_diff = p.0.forces.iter().zip(&p.1.forces).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
     assert!(force_diff <= 1e-6 * force_scale, "forces differ by {force_diff:.3e} N of {force_scale:.3e} N");
     for k in 0..on_cpu.bonds.len() {
-        let (a, b) = (on_cpu.bonds.states[k], on_gpu.bonds.states[k]);
+        let (a, b) = (on_cpu.bonds.states.get(k), on_gpu.bonds.states.get(k));
         assert!((a.shear_force - b.shear_force).length() <= 1e-6 * force_scale + 1e-12, "bond {k}");
     }
     let springs =
