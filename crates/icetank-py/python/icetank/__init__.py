@@ -49,7 +49,7 @@ __version__: str = _native.version().splitlines()[0]
 
 
 def version() -> str:
-    """The version, the commit, the backends and the CPU kernel of this build."""
+    """The version, the commit, the backends and the CPU kernels of this build (and the one in use)."""
     return _native.version()
 
 

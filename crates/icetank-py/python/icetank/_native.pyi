@@ -23,4 +23,4 @@ def read_csv(path: str) -> Dict[str, Union[List[int], List[float], List[str]]]:
     """A CSV output as columns in header order (int, float with NaN for empty fields, or str)."""
 
 def version() -> str:
-    """Version, commit, backends and CPU kernel of this build."""
+    """Version, commit, backends and CPU kernels of this build (and the one in use)."""
