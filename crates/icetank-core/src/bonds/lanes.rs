@@ -81,6 +81,16 @@ pub struct V<R> {
 
 impl<R: Lanes> V<R> {
     #[inline(always)]
+    pub fn from_components([x, y, z]: [R; 3]) -> Self {
+        V { x, y, z }
+    }
+
+    #[inline(always)]
+    pub fn components(self) -> [R; 3] {
+        [self.x, self.y, self.z]
+    }
+
+    #[inline(always)]
     pub fn zero() -> Self {
         V { x: R::splat(0.0), y: R::splat(0.0), z: R::splat(0.0) }
     }

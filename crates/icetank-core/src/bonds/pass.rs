@@ -7,6 +7,7 @@
 
 use super::lanes::{self, LANES, Lanes, V};
 use super::{BondBreak, BondInput, BondLaw, BondOutput, BondState, StateBlock};
+use crate::World;
 use crate::kernel::Kernel;
 use crate::math::{Real, Vec3};
 use crate::particles::{ParticleKind, Particles};
@@ -55,17 +56,11 @@ pub fn chunk(
     chunk_scalar(cx, first, states, outputs, intact)
 }
 
-/// The effective mass and moment of inertia of a bonded pair as its dashpots see them.
-#[inline(always)]
-fn pair_inertia(p: &Particles, i: usize, j: usize) -> (Real, Real) {
-    crate::world::World::pair_inertia(p, i, j)
-}
-
 #[inline(always)]
 fn input(cx: &PassContext, k: usize) -> BondInput {
     let p = cx.particles;
     let (i, j) = (cx.a[k] as usize, cx.b[k] as usize);
-    let (mass, inertia) = pair_inertia(p, i, j);
+    let (mass, inertia) = World::pair_inertia(p, i, j);
     BondInput {
         pa: p.positions[i],
         pb: p.positions[j],
@@ -265,17 +260,11 @@ fn chunk_lanes<R: Lanes>(
         // end) keep theirs.
         let keep = R::mask_from_array(holds);
         let store = |into: &mut [Real; LANES], new: R, old: R| *into = R::select(keep, new, old).to_array();
+        let (shear, bend) = (r.shear_force.components(), r.bend_moment.components());
+        let (old_shear, old_bend) = (block.shear_force.components(), block.bend_moment.components());
         for c in 0..3 {
-            let (new, old) = (
-                [r.shear_force.x, r.shear_force.y, r.shear_force.z][c],
-                [block.shear_force.x, block.shear_force.y, block.shear_force.z][c],
-            );
-            store(&mut springs.shear_force[c], new, old);
-            let (new, old) = (
-                [r.bend_moment.x, r.bend_moment.y, r.bend_moment.z][c],
-                [block.bend_moment.x, block.bend_moment.y, block.bend_moment.z][c],
-            );
-            store(&mut springs.bend_moment[c], new, old);
+            store(&mut springs.shear_force[c], shear[c], old_shear[c]);
+            store(&mut springs.bend_moment[c], bend[c], old_bend[c]);
         }
         store(&mut springs.twist_moment, r.twist_moment, block.twist_moment);
         if width == LANES {
@@ -364,7 +353,7 @@ impl<R: Lanes> Block<R> {
                 let (mut m, mut q) = (mass.to_array(), inertia.to_array());
                 for l in 0..LANES {
                     if p.kinds[ia[l]] != ParticleKind::Free || p.kinds[ib[l]] != ParticleKind::Free {
-                        (m[l], q[l]) = pair_inertia(p, ia[l], ib[l]);
+                        (m[l], q[l]) = World::pair_inertia(p, ia[l], ib[l]);
                     }
                 }
                 (mass, inertia) = (R::from_array(m), R::from_array(q));
@@ -381,16 +370,8 @@ impl<R: Lanes> Block<R> {
                 mass,
                 inertia,
                 rest_length: R::from_array(std::array::from_fn(|l| cx.rest_lengths[first + lane(l)])),
-                shear_force: V {
-                    x: R::from_array(springs.shear_force[0]),
-                    y: R::from_array(springs.shear_force[1]),
-                    z: R::from_array(springs.shear_force[2]),
-                },
-                bend_moment: V {
-                    x: R::from_array(springs.bend_moment[0]),
-                    y: R::from_array(springs.bend_moment[1]),
-                    z: R::from_array(springs.bend_moment[2]),
-                },
+                shear_force: V::from_components(springs.shear_force.map(R::from_array)),
+                bend_moment: V::from_components(springs.bend_moment.map(R::from_array)),
                 twist_moment: R::from_array(springs.twist_moment),
             }
         }
