@@ -386,8 +386,30 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
         if !case_path.exists() {
             return Err(Failure::Input(format!("{}: no case.toml: is this a run directory?", dir.display())));
         }
-        let lc = load_case(&case_path, None, &[])?;
-        let built = build(&lc, true)?;
+        if a.case.is_some() || a.case_args.preset.is_some() || !a.case_args.sets.is_empty() {
+            return Err(Failure::Input(format!(
+                "--resume continues the case as {} holds it: give no case file, --preset or --set with it \
+                 (--backend, --threads and --checkpoint-every apply)",
+                case_path.display()
+            )));
+        }
+        let as_run = load_case(&case_path, None, &[])?;
+        let ran_on = as_run.case.run.backend;
+        let (lc, switched) = match a.case_args.backend.map(BackendArg::backend) {
+            Some(b) if b != ran_on => (load_case(&case_path, None, &a.case_args.with_backend())?, Some(b)),
+            _ => (as_run, None),
+        };
+        let mut built = build(&lc, true)?;
+        if let Some(b) = switched {
+            let w = format!(
+                "resumed on the {} backend a run that ran on the {} one: the two differ at the rounding level, so \
+                 from the checkpoint on this run is not bit-identical to one that never stopped",
+                b.as_str(),
+                ran_on.as_str()
+            );
+            eprintln!("warning: {w}");
+            built.info.warnings.push(w);
+        }
         let checkpoint =
             checkpoint.or_else(|| lc.case.run.checkpoint_every.as_ref().and_then(|v| Interval::parse(v).ok()));
         let opts = RunOptions {
@@ -581,6 +603,12 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
             println!("    virtual σ_f   {:.4e} Pa ({})", r.flexural_pa, target(r.target_flexural_pa));
             if let Some(sc) = r.compressive_pa {
                 println!("    virtual σ_c   {:.4e} Pa ({})", sc, target(r.target_compressive_pa));
+            }
+            if let Some(e) = r.target_modulus_pa {
+                println!(
+                    "    virtual E     {:.4e} Pa (target {e:.4e} Pa), with the element modulus E_p fitted to {:.4e} Pa",
+                    r.modulus_pa, r.element_modulus_pa
+                );
             }
         }
     }

@@ -33,6 +33,9 @@ pub struct ValidateArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Where every test runs (the case key run.backend; docs/gpu.md).
+    #[arg(long, value_enum)]
+    backend: Option<crate::BackendArg>,
     /// Override a case key in every test, after the suite's own (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
@@ -84,9 +87,9 @@ pub fn cmd_validate(a: ValidateArgs) -> CliResult<()> {
             preset: a.preset.clone(),
             sets: suite.sets.iter().chain(&t.sets).chain(&a.sets).cloned().collect(),
             force: false,
-            backend: None,
+            backend: a.backend,
         };
-        let lc = load_case(&t.case, args.preset.as_deref(), &args.sets)?;
+        let lc = load_case(&t.case, args.preset.as_deref(), &args.with_backend())?;
         let varied = match &suite.varied {
             None => None,
             Some((key, _)) => Some(table_number(&lc.table, key).ok_or_else(|| {
@@ -283,6 +286,7 @@ fn dry_run(suite: &Suite, planned: &[Planned], reference: &str, json: bool) -> C
             "reference": reference,
             "tests": entries.iter().map(|(p, state, est)| serde_json::json!({
                 "test": p.id, "group": p.group, "case": p.case_path, "run": p.dir, "state": state,
+                "backend": p.lc.case.run.backend.as_str(),
                 "varied": p.varied, "statistic": p.statistic, "component": p.component,
                 "reference": p.reference.as_ref().map(|r| r.0),
                 "reference_source": p.reference.as_ref().map(|r| r.1.clone()),

@@ -146,6 +146,18 @@ fn bad_input_gives_a_clear_error_and_exit_code_2() {
         &["check", "cases/cssrc/202.toml", "--preset", "smoke", "--set", "run.dt=1e-3"],
         &["run.dt", "critical", "--force"],
     );
+    expect_input_error(
+        &["check", "cases/examples/plate-calibrated.toml", "--set", "ice.material.calibrate.elastic_modulus=-6e7"],
+        &["ice.material.calibrate.elastic_modulus", "a measured modulus (Pa)"],
+    );
+    let stopped = tmp("resume-with-preset");
+    std::fs::create_dir_all(&stopped).unwrap();
+    std::fs::write(stopped.join("case.toml"), "").unwrap();
+    expect_input_error(
+        &["run", "--resume", stopped.to_str().unwrap(), "--preset", "quick"],
+        &["--resume continues the case", "--preset", "--backend"],
+    );
+    let _ = std::fs::remove_dir_all(stopped);
     let late = write("late.toml", "[run]\nduration = 2.0\nwindow = [1.0, 3.0]\n");
     expect_input_error(&["check", &late], &["run.window", "ends after the tow", "run.duration = 2"]);
     expect_input_error(&["check", "cases/cssrc/202.toml", "--preset", "nonesuch"], &["nonesuch", "smoke"]);
@@ -924,7 +936,42 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     for f in ["loads.csv", "bond_breaks.csv"] {
         assert_eq!(std::fs::read(straight.join(f)).unwrap(), std::fs::read(killed.join(f)).unwrap(), "{f}");
     }
-    for d in [straight, cpu, killed] {
+
+    // A GPU checkpoint resumed on the CPU: allowed, with a warning that the backends differ at
+    // the rounding level; the run finishes with every row and the same physics.
+    let switched = tmp("gpu-then-cpu");
+    let out = run_tiny(&switched, &["--backend", "gpu", "--checkpoint-every", "0.05", "--stop-after-steps", "1500"]);
+    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    let again = icetank(&["run", "--resume", switched.to_str().unwrap(), "--quiet", "--backend", "cpu"]);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(again.status.success(), "{err}");
+    assert!(err.contains("resumed on the cpu backend a run that ran on the gpu one"), "{err}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(switched.join("summary.json")).unwrap()).unwrap();
+    assert!(s["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("rounding level")), "{s}");
+    let rows = |d: &Path| std::fs::read_to_string(d.join("loads.csv")).unwrap().lines().count();
+    assert_eq!(rows(&switched), rows(&straight));
+    let m = s["ice_load_n"]["mean"].as_f64().unwrap();
+    assert!((m - b).abs() <= 0.02 * b.abs(), "mean ice load {m} N resumed on the CPU, {b} N on the GPU");
+
+    // A validation suite on the GPU: every test is planned (and its cost estimated) there.
+    let suite = switched.join("suite.toml");
+    let case = root().join("cases/cssrc/202.toml");
+    let test = format!("[[test]]\nid = \"202\"\ncase = {:?}\ngroup = \"cylinder\"\n", case.to_str().unwrap());
+    std::fs::write(&suite, format!("name = \"one\"\nreference = \"measured\"\n{test}")).unwrap();
+    let measured = switched.join("measured.csv");
+    std::fs::write(&measured, "# invented\ntest,statistic,value,unit\n202,mean,20,N\n").unwrap();
+    let (suite, measured) = (suite.to_str().unwrap(), measured.to_str().unwrap());
+    let mut args = vec!["validate", suite, "--measured", measured, "--dry-run", "--json", "--backend", "gpu"];
+    args.extend_from_slice(TINY);
+    let out = icetank(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let tests = v["tests"].as_array().unwrap();
+    assert!(
+        !tests.is_empty() && tests.iter().all(|t| t["backend"] == "gpu" && t["estimated_s"].as_f64().unwrap() > 0.0)
+    );
+    for d in [straight, cpu, killed, switched] {
         let _ = std::fs::remove_dir_all(d);
     }
 }

@@ -515,6 +515,9 @@ pub struct PlateResult {
     pub characteristic_length: Real,
     pub elements: usize,
     pub steps: u64,
+    /// Bonds that failed under the load (none in a test that stayed elastic).
+    #[serde(default)]
+    pub bonds_broken: usize,
 }
 
 /// The plate-deflection test: a small vertical load P on a patch (radius 0.1 l_c) at the centre
@@ -578,6 +581,7 @@ pub fn plate_deflection(bonds: BondParameters, s: &Specimen) -> Result<(PlateRes
         characteristic_length: (rigidity / k).powf(0.25),
         elements: w.particles.len(),
         steps: w.steps,
+        bonds_broken: w.broken,
     };
     Ok((result, history))
 }
@@ -622,12 +626,37 @@ pub struct Calibration {
 /// and the compression and plate tests when asked for (the plate test only with the cantilever
 /// method; three-point bending gives its own modulus).
 pub fn evaluate(bonds: BondParameters, s: &Specimen, compression: bool, plate: bool) -> Result<Iteration, EngineError> {
+    evaluate_reusing(bonds, s, compression, plate, None)
+}
+
+/// [`evaluate`], taking the plate test from `earlier` when it ran with the same element
+/// modulus and no bond failed in it: the test then stayed elastic, and the bond strengths,
+/// the only thing that differs, enter the step only through failure, so a rerun would give
+/// the same bits.
+fn evaluate_reusing(
+    bonds: BondParameters,
+    s: &Specimen,
+    compression: bool,
+    plate: bool,
+    earlier: Option<&Iteration>,
+) -> Result<Iteration, EngineError> {
     let bending = match s.method {
         Method::ThreePoint => three_point_bending(bonds, s)?,
         Method::Cantilever => in_situ_cantilever(bonds, s, Loading::Down, true)?.0,
     };
     let compression = if compression { Some(uniaxial_compression(bonds, s)?) } else { None };
-    let plate = if plate && s.method == Method::Cantilever { Some(plate_deflection(bonds, s)?.0) } else { None };
+    let reusable = earlier
+        .filter(|e| {
+            BondParameters { normal_strength: 0.0, shear_strength: 0.0, ..e.bonds }
+                == BondParameters { normal_strength: 0.0, shear_strength: 0.0, ..bonds }
+        })
+        .and_then(|e| e.plate)
+        .filter(|p| p.bonds_broken == 0);
+    let plate = match (plate && s.method == Method::Cantilever, reusable) {
+        (false, _) => None,
+        (true, Some(p)) => Some(p),
+        (true, None) => Some(plate_deflection(bonds, s)?.0),
+    };
     Ok(Iteration { bonds, bending, compression, plate })
 }
 
@@ -651,7 +680,7 @@ pub fn calibrate(
     }
     let mut iterations = Vec::new();
     loop {
-        let it = evaluate(bonds, s, t.compressive.is_some(), t.modulus.is_some())?;
+        let it = evaluate_reusing(bonds, s, t.compressive.is_some(), t.modulus.is_some(), iterations.last())?;
         iterations.push(it);
         let miss = |got: Real, want: Real| (got / want - 1.0).abs();
         let flexural = t.flexural.map(|f| (it.bending.strength, f));
@@ -670,8 +699,11 @@ pub fn calibrate(
                 converged: ok,
             });
         }
+        // E_p moves only while E misses its target, so that once it is met the plate test
+        // (the dearest of them) is not run again.
         if let Some(e) = t.modulus
             && it.modulus() > 0.0
+            && miss(it.modulus(), e) > tolerance
         {
             bonds.modulus *= e / it.modulus();
         }
@@ -837,5 +869,26 @@ mod tests {
         eprintln!("cantilever calibration: σ_f {path:?}, σ_b {:.0} Pa", c.bonds.normal_strength);
         assert!(c.converged, "{path:?}");
         assert!((c.bending.strength / target - 1.0).abs() <= 0.03);
+    }
+
+    #[test]
+    fn a_modulus_target_fits_the_element_modulus_by_the_plate_test() {
+        // The basin's route to E: the plate-deflection test on the floating sheet, with
+        // E_p ← E_p E_target / E; the strengths are fitted at the same time.
+        let s = Specimen { method: Method::Cantilever, ..sheet().0 };
+        let (flexural, modulus) = (30e3, 1.2e6);
+        let t = Targets { flexural: Some(flexural), compressive: None, modulus: Some(modulus) };
+        let c = calibrate(soft(40e3), &s, &t, 0.03, 6).unwrap();
+        let path: Vec<(Real, Real)> = c.iterations.iter().map(|i| (i.bending.strength, i.modulus())).collect();
+        eprintln!("modulus calibration: (σ_f, E) {path:?}, E_p {:.4e} Pa", c.bonds.modulus);
+        assert!(c.converged, "{path:?}");
+        let plate = c.plate.expect("the cantilever method measures E by the plate test");
+        assert!((plate.modulus / modulus - 1.0).abs() <= 0.03, "E {}", plate.modulus);
+        assert!((c.bending.strength / flexural - 1.0).abs() <= 0.03, "σ_f {}", c.bending.strength);
+        // The sheet's E is proportional to E_p (a 2-layer sheet bends at about 0.8 E_p), so
+        // E_p rises from 1 MPa by about E_target / (0.8 MPa).
+        let first = c.iterations[0].modulus();
+        let expected = 1e6 * modulus / first;
+        assert!((c.bonds.modulus / expected - 1.0).abs() < 0.05, "E_p {} against {expected}", c.bonds.modulus);
     }
 }

@@ -41,6 +41,8 @@ pub struct BuildInfo {
     /// edge, s: the structure is fully engaged then.
     pub engage_s: f64,
     pub memory_bytes: u64,
+    /// Element modulus E_p the run uses, Pa (given, or fitted to a measured modulus).
+    pub element_modulus_pa: f64,
     /// Bond strengths the run uses, Pa (given, or calibrated).
     pub bond_normal_strength_pa: f64,
     pub bond_shear_strength_pa: f64,
@@ -106,8 +108,9 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
     let tank = &c.tank;
     let resolved = crate::material::resolve_bonds(c, radius, layers)?;
     let bond_parameters = resolved.bonds;
+    // E_p as given, or as a modulus target fitted it: the contacts' and the bonds' one modulus.
     let material = ContactMaterial {
-        modulus: m.elastic_modulus,
+        modulus: bond_parameters.modulus,
         poisson: m.poisson,
         friction: m.friction,
         restitution: m.restitution,
@@ -256,7 +259,7 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
                     format!(
                         "{v:e} s is above the critical time step {dt_critical:.3e} s of this ice (E_p = {:e} Pa, R = {radius:.4} m): \
                          lower it, use \"auto\" ({:.3e} s), or pass --force to run anyway",
-                        m.elastic_modulus,
+                        bond_parameters.modulus,
                         c.run.dt_factor * dt_critical
                     ),
                 )
@@ -270,7 +273,7 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
     let steps = ((c.run.settle + c.run.duration) / dt).ceil() as u64;
 
     // Characteristic length and clamp distances (SPEC §2.8).
-    let e_ice = ice.measured.modulus.unwrap_or(m.elastic_modulus);
+    let e_ice = ice.measured.modulus.or(m.calibrate.and_then(|t| t.elastic_modulus)).unwrap_or(bond_parameters.modulus);
     let lc_m =
         (e_ice * thickness.powi(3) / (12.0 * (1.0 - m.poisson * m.poisson) * tank.water_density * GRAVITY)).powf(0.25);
     let mut clamp_distances = Vec::new();
@@ -354,6 +357,7 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
             0.0
         },
         memory_bytes: (n as u64) * 330 + (nb as u64) * 130,
+        element_modulus_pa: bond_parameters.modulus,
         bond_normal_strength_pa: bond_parameters.normal_strength,
         bond_shear_strength_pa: bond_parameters.shear_strength,
         calibration: resolved.calibration.map(|(record, cache_file, from_cache)| CalibrationInfo {

@@ -181,6 +181,11 @@ pub struct CalibrationTargets {
     pub flexural_strength: Option<f64>,
     /// σ_c, Pa.
     pub compressive_strength: Option<f64>,
+    /// E, Pa, as the basin measured it (plate deflection): the element modulus E_p is then
+    /// fitted too, to the plate-deflection test's E with the cantilever method (to the bending
+    /// slope's with three-point). Δt ∝ 1/√E_p, so a stiffer E_p makes the run longer.
+    #[serde(default)]
+    pub elastic_modulus: Option<f64>,
     /// Which virtual test measures σ_f: "cantilever" (the basin's in-situ cantilever on the
     /// floating sheet, the default) or "three-point" (bending in air).
     #[serde(default)]
@@ -724,6 +729,9 @@ pub fn validate(c: &Case) -> Result<(), (String, String)> {
             if let Some(v) = v {
                 check(key, v, 100.0, 1e9, "a measured strength (Pa)")?;
             }
+        }
+        if let Some(e) = t.elastic_modulus {
+            check("ice.material.calibrate.elastic_modulus", e, 1e4, 1e11, "a measured modulus (Pa)")?;
         }
     }
     check("ice.material.bond_friction", m.bond_friction, 0.0, 2.0, "the bond friction")?;

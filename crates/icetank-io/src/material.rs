@@ -29,10 +29,14 @@ pub struct CalibrationRecord {
     /// What the virtual tests gave with the calibrated bonds, Pa.
     pub flexural_pa: f64,
     pub compressive_pa: Option<f64>,
-    /// Effective modulus from the bending slope, Pa (indicative: see docs/calibration.md).
+    /// The modulus the virtual tests gave, Pa: the plate-deflection test's when it ran (a
+    /// modulus target with the cantilever method), else the bending slope's (indicative: see
+    /// docs/calibration.md).
     pub modulus_pa: f64,
     pub target_flexural_pa: Option<f64>,
     pub target_compressive_pa: Option<f64>,
+    #[serde(default)]
+    pub target_modulus_pa: Option<f64>,
     pub iterations: usize,
     /// Wall time the calibration took when it ran, s.
     pub wall_s: f64,
@@ -95,15 +99,18 @@ fn specimen(case: &Case, radius: f64, layers: u32) -> Specimen {
 
 fn targets(case: &Case) -> Option<Targets> {
     let t = case.ice.material.calibrate?;
-    Some(Targets { flexural: t.flexural_strength, compressive: t.compressive_strength, modulus: None })
+    Some(Targets { flexural: t.flexural_strength, compressive: t.compressive_strength, modulus: t.elastic_modulus })
 }
 
 fn key(start: &BondParameters, s: &Specimen, t: &Targets) -> String {
+    // A modulus target is appended only when given, so the entries of strength-only
+    // calibrations keep their keys.
+    let modulus = t.modulus.map_or(String::new(), |e| format!(" modulus_target={e:?}"));
     format!(
         "{METHOD} method={} cantilever_ratio={:?} loading_time={:?} water_density={:?} \
          radius={:?} layers={} span_ratio={:?} width_ratio={:?} speed={:?} density={:?} \
          modulus={:?} poisson={:?} friction={:?} radius_multiplier={:?} damping={:?} \
-         start_normal={:?} start_shear={:?} flexural={:?} compressive={:?} tolerance={TOLERANCE:?}",
+         start_normal={:?} start_shear={:?} flexural={:?} compressive={:?} tolerance={TOLERANCE:?}{modulus}",
         s.method.as_str(),
         s.cantilever_ratio,
         s.loading_time,
@@ -182,9 +189,10 @@ pub fn resolve_bonds(case: &Case, radius: f64, layers: u32) -> Result<ResolvedBo
         bond_shear_strength_pa: c.bonds.shear_strength,
         flexural_pa: c.bending.strength,
         compressive_pa: c.compression.map(|r| r.strength),
-        modulus_pa: c.bending.modulus,
+        modulus_pa: c.plate.map_or(c.bending.modulus, |p| p.modulus),
         target_flexural_pa: t.flexural,
         target_compressive_pa: t.compressive,
+        target_modulus_pa: t.modulus,
         iterations: c.iterations.len(),
         wall_s: started.elapsed().as_secs_f64(),
     };
@@ -202,8 +210,12 @@ pub fn resolve_bonds(case: &Case, radius: f64, layers: u32) -> Result<ResolvedBo
         )));
     }
     store(&path, &record)?;
-    let bonds =
-        BondParameters { normal_strength: c.bonds.normal_strength, shear_strength: c.bonds.shear_strength, ..start };
+    let bonds = BondParameters {
+        normal_strength: c.bonds.normal_strength,
+        shear_strength: c.bonds.shear_strength,
+        modulus: c.bonds.modulus,
+        ..start
+    };
     Ok(ResolvedBonds { bonds, calibration: Some((record, path, false)) })
 }
 
@@ -253,6 +265,7 @@ mod tests {
             key(&b, &Specimen { density: 920.0, ..s }, &t),
             key(&b, &s, &Targets { flexural: Some(33.5e3), ..t }),
             key(&b, &s, &Targets { compressive: Some(55e3), ..t }),
+            key(&b, &s, &Targets { modulus: Some(60e6), ..t }),
         ];
         for c in &changed {
             assert_ne!(c, &k);
@@ -272,6 +285,7 @@ mod tests {
             modulus_pa: 4e6,
             target_flexural_pa: Some(33.4e3),
             target_compressive_pa: None,
+            target_modulus_pa: None,
             iterations: 3,
             wall_s: 1.0,
         };

@@ -320,9 +320,11 @@ pub fn lindqvist_for_case(c: &Case) -> Result<LindqvistReport, String> {
         c.ice.measured.flexural_strength.ok_or(
             "Lindqvist needs ice.measured.flexural_strength (Pa), the flexural strength of the ice".to_string(),
         )?;
-    let (modulus, source) = match c.ice.measured.modulus {
-        Some(e) => (e, "ice.measured.modulus".to_string()),
-        None => {
+    let calibrated = c.ice.material.calibrate.and_then(|t| t.elastic_modulus);
+    let (modulus, source) = match (c.ice.measured.modulus, calibrated) {
+        (Some(e), _) => (e, "ice.measured.modulus".to_string()),
+        (None, Some(e)) => (e, "ice.material.calibrate.elastic_modulus".to_string()),
+        (None, None) => {
             (c.ice.material.elastic_modulus, "ice.material.elastic_modulus (no ice.measured.modulus given)".to_string())
         }
     };
@@ -369,7 +371,7 @@ pub fn full_scale_inputs(c: &crate::case::Case) -> Option<Vec<ScaledInput>> {
     if let Some(s) = m.compressive_strength.or(targets.and_then(|t| t.compressive_strength)) {
         push("compressive strength", s, Quantity::Stress, "Pa");
     }
-    match m.modulus {
+    match m.modulus.or(targets.and_then(|t| t.elastic_modulus)) {
         Some(e) => push("ice modulus (measured)", e, Quantity::Stress, "Pa"),
         None => push("element modulus E_p", c.ice.material.elastic_modulus, Quantity::Stress, "Pa"),
     }

@@ -319,8 +319,10 @@ fn write_case_as_run(lc: &LoadedCase, built: &Built, checkpoint: Option<Interval
             run.insert("checkpoint_every".into(), c.to_toml());
         }
     }
-    // The bond strengths actually used: a calibrated case runs again without calibrating.
+    // The element modulus and bond strengths actually used: a calibrated case runs again
+    // without calibrating.
     if let Some(m) = table.get_mut("ice").and_then(|i| i.get_mut("material")).and_then(|m| m.as_table_mut()) {
+        m.insert("elastic_modulus".into(), toml::Value::Float(info.element_modulus_pa));
         m.insert("bond_normal_strength".into(), toml::Value::Float(info.bond_normal_strength_pa));
         m.insert("bond_shear_strength".into(), toml::Value::Float(info.bond_shear_strength_pa));
         m.remove("calibrate");
