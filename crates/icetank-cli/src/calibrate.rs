@@ -150,8 +150,8 @@ pub struct CalibrateArgs {
     #[arg(long)]
     curves: Option<PathBuf>,
     /// With --curves: only these tests (three-point, compression, cantilever-down,
-    /// cantilever-up, plate; default all). The plate test is most of the cost: its sheet is
-    /// 6 l_c square.
+    /// cantilever-up, plate; default all); with --evaluate as well, only these tests run, once.
+    /// The plate test is most of the cost: its sheet is 6 l_c square.
     #[arg(long, value_delimiter = ',', value_parser = ["three-point", "compression", "cantilever-down", "cantilever-up", "plate"])]
     tests: Vec<String>,
     /// Run the tests once with the given micro parameters instead of iterating.
@@ -229,6 +229,9 @@ pub fn cmd_calibrate(a: CalibrateArgs) -> CliResult<()> {
             positive(name, v)?;
         }
     }
+    if !a.tests.is_empty() && a.curves.is_none() {
+        return Err(Failure::Input("--tests chooses the curves to write: give --curves DIR with it".into()));
+    }
     if !a.evaluate && a.flexural.is_none() && a.compressive.is_none() {
         return Err(Failure::Input(
             "give --flexural and/or --compressive (Pa) to calibrate, or --evaluate to run the tests once".into(),
@@ -245,6 +248,32 @@ pub fn cmd_calibrate(a: CalibrateArgs) -> CliResult<()> {
     };
     if layers.len() == 1 {
         let radius = a.radius.unwrap_or_else(|| icetank_core::lattice::radius_for_layers(a.thickness, layers[0]));
+        if let (true, Some(dir), false) = (a.evaluate, &a.curves, a.tests.is_empty()) {
+            // Only the chosen tests, once (the plate alone can take an hour): their numbers are
+            // in DIR/<test>.json.
+            let specimen = specimen_of(&a, radius, layers[0]);
+            let bonds = icetank_core::bonds::BondParameters {
+                modulus: a.element_modulus,
+                poisson: a.poisson,
+                normal_strength: a.bond_strength,
+                shear_strength: a.bond_strength,
+                friction: a.bond_friction,
+                radius_multiplier: 1.0,
+                damping_ratio: 0.05,
+            };
+            let started = std::time::Instant::now();
+            let written = write_curves(dir, bonds, &specimen, &a.tests)?;
+            if a.json {
+                crate::output::json(&serde_json::json!({
+                    "layers": layers[0], "radius_m": radius, "element_modulus_pa": a.element_modulus,
+                    "bond_normal_strength_pa": a.bond_strength, "bond_shear_strength_pa": a.bond_strength,
+                    "tests": written, "wall_s": started.elapsed().as_secs_f64(), "units": "SI: Pa, N, m, s",
+                }))?;
+            } else {
+                println!("wrote the curves and numbers of {} into {}", a.tests.join(", "), dir.display());
+            }
+            return Ok(());
+        }
         let r = run_tests(&a, radius, layers[0])?;
         if a.json {
             crate::output::json(&r.json())?;
@@ -348,7 +377,7 @@ fn write_curves(
     bonds: icetank_core::bonds::BondParameters,
     s: &icetank_core::calibration::Specimen,
     only: &[String],
-) -> CliResult<()> {
+) -> CliResult<serde_json::Map<String, serde_json::Value>> {
     use icetank_core::calibration::*;
     let wanted = |name: &str| only.is_empty() || only.iter().any(|t| t == name);
     std::fs::create_dir_all(dir).map_err(|e| Failure::Run(format!("{}: {e}", dir.display())))?;
@@ -381,6 +410,7 @@ fn write_curves(
             "deflection under the load (m)",
         ));
     }
+    let mut written = serde_json::Map::new();
     for (name, numbers, curve, x, y) in tests {
         let png = dir.join(format!("{name}.png"));
         let mm: Vec<(f64, f64)> = curve.iter().map(|p| (p.0 * 1e3, p.1)).collect();
@@ -401,8 +431,9 @@ fn write_curves(
         )
         .map_err(|e| Failure::Run(e.to_string()))?;
         std::fs::write(&json, text).map_err(|e| Failure::Run(format!("{}: {e}", json.display())))?;
+        written.insert(name.to_string(), numbers);
     }
-    Ok(())
+    Ok(written)
 }
 
 impl Outcome {

@@ -290,9 +290,15 @@ pub fn load(path: &Path, a: &CaseArgs) -> CliResult<(LoadedCase, Built)> {
     let lc = load_case(path, a.preset.as_deref(), &a.with_backend())?;
     let (radius, layers) = icetank_io::build::resolution(&lc.case);
     if let Some(cache) = icetank_io::material::pending_calibration(&lc.case, radius, layers) {
+        let tests = match lc.case.ice.material.calibrate.and_then(|t| t.elastic_modulus) {
+            None => "virtual bending and compression tests, a few minutes",
+            Some(_) => {
+                "virtual bending, compression and plate-deflection tests (the plate fits E_p), up to an hour \
+                 and more"
+            }
+        };
         eprintln!(
-            "calibrating the ice material at {layers} layers (R = {radius:.4} m): virtual bending and compression \
-             tests, a few minutes; the result is cached in {}",
+            "calibrating the ice material at {layers} layers (R = {radius:.4} m): {tests}; the result is cached in {}",
             cache.display()
         );
     }

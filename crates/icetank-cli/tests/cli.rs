@@ -732,13 +732,21 @@ fn calibrate_writes_the_curve_and_numbers_of_every_virtual_test() {
         let key = if test == "plate" { "modulus" } else { "strength" };
         assert!(v["result"][key].as_f64().unwrap() > 0.0, "{test}: {v}");
     }
-    // --tests picks the tests whose curves are written.
+    // --tests picks the tests that run (once) and whose curves are written.
     let some = tmp("curves-some");
-    let out = curves(&some, &["--method", "three-point", "--tests", "compression,cantilever-up"]);
+    let out = curves(&some, &["--method", "three-point", "--tests", "compression,cantilever-up", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for (test, written) in [("compression", true), ("cantilever_up", true), ("plate", false), ("three_point", false)] {
         assert_eq!(some.join(format!("{test}.json")).exists(), written, "{test}");
+        assert_eq!(v["tests"].get(test).is_some(), written, "{test}: {v}");
     }
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(some.join("compression.json")).unwrap()).unwrap();
+    assert_eq!(file["result"], v["tests"]["compression"]);
+    let no_dir = icetank(&["calibrate", "--thickness", "0.03", "--layers", "1", "--evaluate", "--tests", "plate"]);
+    assert_eq!(no_dir.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&no_dir.stderr).contains("give --curves DIR"));
     let _ = std::fs::remove_dir_all(some);
     // A sheet that would not float is refused before any test runs.
     let sink = icetank(&["calibrate", "--thickness", "0.03", "--layers", "1", "--evaluate", "--water-density", "900"]);
