@@ -252,15 +252,7 @@ pub fn cmd_calibrate(a: CalibrateArgs) -> CliResult<()> {
             // Only the chosen tests, once (the plate alone can take an hour): their numbers are
             // in DIR/<test>.json.
             let specimen = specimen_of(&a, radius, layers[0]);
-            let bonds = icetank_core::bonds::BondParameters {
-                modulus: a.element_modulus,
-                poisson: a.poisson,
-                normal_strength: a.bond_strength,
-                shear_strength: a.bond_strength,
-                friction: a.bond_friction,
-                radius_multiplier: 1.0,
-                damping_ratio: 0.05,
-            };
+            let bonds = bonds_of(&a, a.element_modulus);
             let started = std::time::Instant::now();
             let written = write_curves(dir, bonds, &specimen, &a.tests)?;
             if a.json {
@@ -328,22 +320,26 @@ fn specimen_of(a: &CalibrateArgs, radius: f64, layers: u32) -> icetank_core::cal
     }
 }
 
-fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> {
-    use icetank_core::bonds::BondParameters;
-    use icetank_core::calibration::{Targets, calibrate, evaluate};
-    let specimen = specimen_of(a, radius, layers);
-    let start = BondParameters {
-        modulus: a.modulus.unwrap_or(a.element_modulus),
+/// The micro parameters the arguments give, with element modulus `modulus` (Pa).
+fn bonds_of(a: &CalibrateArgs, modulus: f64) -> icetank_core::bonds::BondParameters {
+    icetank_core::bonds::BondParameters {
+        modulus,
         poisson: a.poisson,
         normal_strength: a.bond_strength,
         shear_strength: a.bond_strength,
         friction: a.bond_friction,
         radius_multiplier: 1.0,
         damping_ratio: 0.05,
-    };
+    }
+}
+
+fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> {
+    use icetank_core::calibration::{Targets, calibrate, evaluate};
+    let specimen = specimen_of(a, radius, layers);
+    let start = bonds_of(a, a.modulus.unwrap_or(a.element_modulus));
     let started = std::time::Instant::now();
     let (bonds, bending, compression, plate, iterations, converged) = if a.evaluate {
-        let start = BondParameters { modulus: a.element_modulus, ..start };
+        let start = bonds_of(a, a.element_modulus);
         let plate = specimen.method == icetank_core::calibration::Method::Cantilever;
         let it = evaluate(start, &specimen, true, plate).map_err(|e| Failure::Run(e.to_string()))?;
         (it.bonds, it.bending, it.compression, it.plate, 1, true)
