@@ -333,8 +333,26 @@ fn bonds_of(a: &CalibrateArgs, modulus: f64) -> icetank_core::bonds::BondParamet
     }
 }
 
+/// One line of a calibration's progress (stderr), in Pa shown as kPa and MPa.
+pub(crate) fn describe(r: &icetank_core::calibration::Report) -> String {
+    use icetank_core::calibration::Report;
+    match r {
+        Report::Starting { name } => format!("{name} test running (the longest of the tests)"),
+        Report::Test { name, strength: Some(s), modulus } => {
+            format!("{name}: σ = {:.1} kPa, E = {:.2} MPa", s / 1e3, modulus / 1e6)
+        }
+        Report::Test { name, strength: None, modulus } => format!("{name}: E = {:.2} MPa", modulus / 1e6),
+        Report::Iteration { number, iteration: it } => format!(
+            "iteration {number} done with σ_b^n = {:.2} kPa, σ_b^s = {:.2} kPa, E_p = {:.2} MPa",
+            it.bonds.normal_strength / 1e3,
+            it.bonds.shear_strength / 1e3,
+            it.bonds.modulus / 1e6
+        ),
+    }
+}
+
 fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> {
-    use icetank_core::calibration::{Targets, calibrate, evaluate};
+    use icetank_core::calibration::{Report, Targets, calibrate_reporting, evaluate};
     let specimen = specimen_of(a, radius, layers);
     let start = bonds_of(a, a.modulus.unwrap_or(a.element_modulus));
     let started = std::time::Instant::now();
@@ -345,7 +363,9 @@ fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> 
         (it.bonds, it.bending, it.compression, it.plate, 1, true)
     } else {
         let t = Targets { flexural: a.flexural, compressive: a.compressive, modulus: a.modulus };
-        let c = calibrate(start, &specimen, &t, a.tolerance, 8).map_err(|e| Failure::Run(e.to_string()))?;
+        let mut report = |r: Report| eprintln!("  [{:>6.0} s] {}", started.elapsed().as_secs_f64(), describe(&r));
+        let c = calibrate_reporting(start, &specimen, &t, a.tolerance, 8, &mut report)
+            .map_err(|e| Failure::Run(e.to_string()))?;
         (c.bonds, c.bending, c.compression, c.plate, c.iterations.len(), c.converged)
     };
     if let Some(dir) = &a.curves {

@@ -289,7 +289,9 @@ pub fn set_threads(threads: Option<usize>) -> usize {
 pub fn load(path: &Path, a: &CaseArgs) -> CliResult<(LoadedCase, Built)> {
     let lc = load_case(path, a.preset.as_deref(), &a.with_backend())?;
     let (radius, layers) = icetank_io::build::resolution(&lc.case);
-    if let Some(cache) = icetank_io::material::pending_calibration(&lc.case, radius, layers) {
+    let pending = icetank_io::material::pending_calibration(&lc.case, radius, layers);
+    // The calibration runs here, with its progress, and fills the cache the build then reads.
+    if let Some(cache) = &pending {
         let tests = match lc.case.ice.material.calibrate.and_then(|t| t.elastic_modulus) {
             None => "virtual bending and compression tests, a few minutes",
             Some(_) => {
@@ -301,8 +303,15 @@ pub fn load(path: &Path, a: &CaseArgs) -> CliResult<(LoadedCase, Built)> {
             "calibrating the ice material at {layers} layers (R = {radius:.4} m): {tests}; the result is cached in {}",
             cache.display()
         );
+        let started = std::time::Instant::now();
+        icetank_io::material::resolve_bonds_reporting(&lc.case, radius, layers, &mut |r| {
+            eprintln!("  [{:>6.0} s] {}", started.elapsed().as_secs_f64(), calibrate::describe(&r))
+        })?;
     }
-    let built = build(&lc, a.force)?;
+    let mut built = build(&lc, a.force)?;
+    if let Some(c) = built.info.calibration.as_mut() {
+        c.from_cache = pending.is_none();
+    }
     Ok((lc, built))
 }
 
@@ -619,21 +628,16 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
         }
     }
     let m = &lc.case.ice.material;
-    match lc.case.ice.crushing_strength() {
-        Some(s) => println!(
-            "  crushing      σ_cr = {s:.4e} Pa ({}): contacts carry at most σ_cr π R² = {:.3} N, elements \
+    match lc.case.ice.crushing_strength_from() {
+        Some((s, key)) => println!(
+            "  crushing      σ_cr = {s:.4e} Pa ({key}): contacts carry at most σ_cr π R² = {:.3} N, elements \
              crushed to R/2 leave the ice",
-            if m.crushing_strength.is_some() {
-                "ice.material.crushing_strength"
-            } else {
-                "ice.measured.compressive_strength"
-            },
             s * std::f64::consts::PI * i.radius_m * i.radius_m
         ),
         None if !m.crushing => println!("  crushing      off (ice.material.crushing = false): elastic elements"),
         None => println!(
-            "  crushing      none: no compressive strength given (ice.measured.compressive_strength or \
-             ice.material.crushing_strength), the elements are elastic"
+            "  crushing      none: no compressive strength given (ice.measured.compressive_strength, \
+             ice.material.calibrate.compressive_strength or ice.material.crushing_strength), the elements are elastic"
         ),
     }
     println!("  memory        about {:.0} MB", i.memory_bytes as f64 / 1e6);

@@ -507,6 +507,8 @@ fn a_case_with_measured_strengths_is_calibrated_once_and_cached() {
     assert!(first.status.success(), "{err}");
     let v: serde_json::Value = serde_json::from_slice(&first.stdout).unwrap();
     let c = &v["calibration"];
+    assert_eq!(c["from_cache"], false, "this check ran the calibration");
+    assert!(err.contains("in-situ cantilever: σ =") && err.contains("iteration 1 done"), "progress: {err}");
     let cache_file = PathBuf::from(c["cache_file"].as_str().unwrap());
     assert!(cache_file.starts_with(&cache) && cache_file.exists(), "{cache_file:?}");
     let sigma_f = c["flexural_pa"].as_f64().unwrap();

@@ -49,6 +49,14 @@ pub enum Method {
 }
 
 impl Method {
+    /// The virtual test that measures σ_f.
+    pub fn flexural_test(self) -> &'static str {
+        match self {
+            Method::Cantilever => "in-situ cantilever",
+            Method::ThreePoint => "three-point bending",
+        }
+    }
+
     pub fn as_str(self) -> &'static str {
         match self {
             Method::Cantilever => "cantilever",
@@ -626,7 +634,7 @@ pub struct Calibration {
 /// and the compression and plate tests when asked for (the plate test only with the cantilever
 /// method; three-point bending gives its own modulus).
 pub fn evaluate(bonds: BondParameters, s: &Specimen, compression: bool, plate: bool) -> Result<Iteration, EngineError> {
-    evaluate_reusing(bonds, s, compression, plate, None)
+    evaluate_reusing(bonds, s, compression, plate, None, &mut |_| {})
 }
 
 /// [`evaluate`], taking the plate test from `earlier` when it ran with the same element
@@ -639,12 +647,17 @@ fn evaluate_reusing(
     compression: bool,
     plate: bool,
     earlier: Option<&Iteration>,
+    report: &mut dyn FnMut(Report),
 ) -> Result<Iteration, EngineError> {
     let bending = match s.method {
         Method::ThreePoint => three_point_bending(bonds, s)?,
         Method::Cantilever => in_situ_cantilever(bonds, s, Loading::Down, true)?.0,
     };
+    report(Report::Test { name: s.method.flexural_test(), strength: Some(bending.strength), modulus: bending.modulus });
     let compression = if compression { Some(uniaxial_compression(bonds, s)?) } else { None };
+    if let Some(c) = compression {
+        report(Report::Test { name: "uniaxial compression", strength: Some(c.strength), modulus: c.modulus });
+    }
     let reusable = earlier
         .filter(|e| {
             BondParameters { normal_strength: 0.0, shear_strength: 0.0, ..e.bonds }
@@ -655,9 +668,26 @@ fn evaluate_reusing(
     let plate = match (plate && s.method == Method::Cantilever, reusable) {
         (false, _) => None,
         (true, Some(p)) => Some(p),
-        (true, None) => Some(plate_deflection(bonds, s)?.0),
+        (true, None) => {
+            report(Report::Starting { name: "plate deflection" });
+            let p = plate_deflection(bonds, s)?.0;
+            report(Report::Test { name: "plate deflection", strength: None, modulus: p.modulus });
+            Some(p)
+        }
     };
     Ok(Iteration { bonds, bending, compression, plate })
+}
+
+/// What a calibration says as it goes, for a caller's progress: the plate test alone may take
+/// an hour at the case's resolution.
+#[derive(Clone, Copy, Debug)]
+pub enum Report<'a> {
+    /// A test is about to run (said of the plate test, the long one).
+    Starting { name: &'static str },
+    /// A virtual test finished: the strength (Pa) and modulus (Pa) it measured.
+    Test { name: &'static str, strength: Option<Real>, modulus: Real },
+    /// An iteration finished (numbered from 1).
+    Iteration { number: usize, iteration: &'a Iteration },
 }
 
 /// Iterates the bond strengths (and E_p when a modulus is asked for) until the virtual tests
@@ -672,6 +702,18 @@ pub fn calibrate(
     tolerance: Real,
     max_iterations: u32,
 ) -> Result<Calibration, EngineError> {
+    calibrate_reporting(start, s, t, tolerance, max_iterations, &mut |_| {})
+}
+
+/// [`calibrate`], telling `report` of every test and iteration as it finishes.
+pub fn calibrate_reporting(
+    start: BondParameters,
+    s: &Specimen,
+    t: &Targets,
+    tolerance: Real,
+    max_iterations: u32,
+    report: &mut dyn FnMut(Report),
+) -> Result<Calibration, EngineError> {
     assert!(t.flexural.is_some() || t.compressive.is_some(), "a strength target is required");
     let mut bonds = start;
     let both = t.flexural.is_some() && t.compressive.is_some();
@@ -680,8 +722,9 @@ pub fn calibrate(
     }
     let mut iterations = Vec::new();
     loop {
-        let it = evaluate_reusing(bonds, s, t.compressive.is_some(), t.modulus.is_some(), iterations.last())?;
+        let it = evaluate_reusing(bonds, s, t.compressive.is_some(), t.modulus.is_some(), iterations.last(), report)?;
         iterations.push(it);
+        report(Report::Iteration { number: iterations.len(), iteration: &it });
         let miss = |got: Real, want: Real| (got / want - 1.0).abs();
         let flexural = t.flexural.map(|f| (it.bending.strength, f));
         let compressive = t.compressive.zip(it.compression).map(|(c, r)| (r.strength, c));

@@ -222,10 +222,22 @@ fn yes() -> bool {
 
 impl Ice {
     /// Crushing strength of the elements, Pa, when they crush: `ice.material.crushing_strength`,
-    /// else the measured compressive strength.
+    /// else the measured compressive strength (`ice.measured`, else the calibration's target).
     pub fn crushing_strength(&self) -> Option<f64> {
+        self.crushing_strength_from().map(|(s, _)| s)
+    }
+
+    /// The crushing strength with the key it comes from.
+    pub fn crushing_strength_from(&self) -> Option<(f64, &'static str)> {
         let m = &self.material;
-        if m.crushing { m.crushing_strength.or(self.measured.compressive_strength) } else { None }
+        if !m.crushing {
+            return None;
+        }
+        let target = m.calibrate.and_then(|t| t.compressive_strength);
+        m.crushing_strength
+            .map(|s| (s, "ice.material.crushing_strength"))
+            .or(self.measured.compressive_strength.map(|s| (s, "ice.measured.compressive_strength")))
+            .or(target.map(|s| (s, "ice.material.calibrate.compressive_strength")))
     }
 }
 
@@ -889,4 +901,31 @@ pub fn validate(c: &Case) -> Result<(), (String, String)> {
         crate::checkpoint::Interval::parse(v).map_err(|m| ("run.checkpoint_every".to_string(), m))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn case(path: &str, sets: &[&str]) -> Case {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(path);
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        load_case(&root, None, &sets).unwrap().case
+    }
+
+    #[test]
+    fn crushing_takes_the_measured_compressive_strength_else_the_calibration_target() {
+        let measured = case("cases/cssrc/101.toml", &["ice.material.crushing=true"]);
+        assert_eq!(measured.ice.crushing_strength_from(), Some((51.6e3, "ice.measured.compressive_strength")));
+        let target = case(
+            "cases/examples/plate-calibrated.toml",
+            &["ice.material.crushing=true", "ice.material.calibrate.compressive_strength=55.3e3"],
+        );
+        assert_eq!(target.ice.crushing_strength_from(), Some((55.3e3, "ice.material.calibrate.compressive_strength")));
+        let off = case(
+            "cases/examples/plate-calibrated.toml",
+            &["ice.material.crushing=false", "ice.material.calibrate.compressive_strength=55.3e3"],
+        );
+        assert_eq!(off.ice.crushing_strength(), None, "crushing = false keeps the elements elastic");
+    }
 }

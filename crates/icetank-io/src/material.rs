@@ -6,7 +6,7 @@
 use crate::case::Case;
 use crate::error::IoError;
 use icetank_core::bonds::BondParameters;
-use icetank_core::calibration::{Specimen, Targets, calibrate};
+use icetank_core::calibration::{Report, Specimen, Targets, calibrate_reporting};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -161,6 +161,17 @@ pub fn pending_calibration(case: &Case, radius: f64, layers: u32) -> Option<Path
 /// The bond parameters of a case at element radius `radius` and `layers` layers: as given, or
 /// calibrated (from the cache when it holds this calibration).
 pub fn resolve_bonds(case: &Case, radius: f64, layers: u32) -> Result<ResolvedBonds, IoError> {
+    resolve_bonds_reporting(case, radius, layers, &mut |_| {})
+}
+
+/// [`resolve_bonds`], telling `report` of each virtual test and iteration of a calibration that
+/// has to run.
+pub fn resolve_bonds_reporting(
+    case: &Case,
+    radius: f64,
+    layers: u32,
+    report: &mut dyn FnMut(Report),
+) -> Result<ResolvedBonds, IoError> {
     let start = given(case);
     let Some(t) = targets(case) else {
         return Ok(ResolvedBonds { bonds: start, calibration: None });
@@ -178,7 +189,7 @@ pub fn resolve_bonds(case: &Case, radius: f64, layers: u32) -> Result<ResolvedBo
         return Ok(ResolvedBonds { bonds, calibration: Some((r, path, true)) });
     }
     let started = std::time::Instant::now();
-    let c = calibrate(start, &s, &t, TOLERANCE, MAX_ITERATIONS)
+    let c = calibrate_reporting(start, &s, &t, TOLERANCE, MAX_ITERATIONS, report)
         .map_err(|e| IoError::Other(format!("the calibration of the ice material failed: {e}")))?;
     let record = CalibrationRecord {
         key: k,

@@ -325,7 +325,9 @@ fn write_case_as_run(lc: &LoadedCase, built: &Built, checkpoint: Option<Interval
         m.insert("elastic_modulus".into(), toml::Value::Float(info.element_modulus_pa));
         m.insert("bond_normal_strength".into(), toml::Value::Float(info.bond_normal_strength_pa));
         m.insert("bond_shear_strength".into(), toml::Value::Float(info.bond_shear_strength_pa));
-        m.remove("calibrate");
+        if let Some(toml::Value::Table(targets)) = m.remove("calibrate") {
+            keep_as_measured(&mut table, &targets);
+        }
     }
     if let Some(c) = &info.calibration
         && let Ok(toml::Value::Table(record)) = toml::Value::try_from(&c.record)
@@ -347,6 +349,24 @@ fn write_case_as_run(lc: &LoadedCase, built: &Built, checkpoint: Option<Interval
     );
     let p = dir.join("case.toml");
     std::fs::write(&p, text).map_err(|e| IoError::file(&p, e))
+}
+
+/// The strengths and modulus a calibration was given are what the basin measured: they stay
+/// with the run as `[ice.measured]` (where that does not state them already), so a report, a
+/// Lindqvist estimate or the full-scale table read from the run directory keep them.
+fn keep_as_measured(table: &mut toml::Table, targets: &toml::Table) {
+    let Some(ice) = table.get_mut("ice").and_then(|i| i.as_table_mut()) else { return };
+    let measured = ice.entry("measured").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let Some(measured) = measured.as_table_mut() else { return };
+    for (target, key) in [
+        ("flexural_strength", "flexural_strength"),
+        ("compressive_strength", "compressive_strength"),
+        ("elastic_modulus", "modulus"),
+    ] {
+        if let Some(v) = targets.get(target) {
+            measured.entry(key).or_insert_with(|| v.clone());
+        }
+    }
 }
 
 fn drive(
@@ -734,4 +754,25 @@ fn summarise(
 /// The peak rule of a case (`run.peaks`, default: failure events).
 pub fn peak_rule(c: &crate::case::Case) -> PeakRule {
     c.run.peaks.as_deref().and_then(PeakRule::by_name).unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_calibration_targets_stay_with_the_run_as_what_was_measured() {
+        let mut table: toml::Table = toml::from_str("[ice.measured]\nflexural_strength = 33.4e3\n").unwrap();
+        let targets: toml::Table =
+            toml::from_str("flexural_strength = 30e3\nelastic_modulus = 60e6\nmethod = \"cantilever\"\n").unwrap();
+        keep_as_measured(&mut table, &targets);
+        let m = table["ice"]["measured"].as_table().unwrap();
+        assert_eq!(m["flexural_strength"].as_float(), Some(33.4e3), "a stated measurement is kept");
+        assert_eq!(m["modulus"].as_float(), Some(60e6), "the modulus target under its measured name");
+        assert!(m.get("compressive_strength").is_none() && m.get("method").is_none());
+
+        let mut bare: toml::Table = toml::from_str("[ice]\nthickness = 0.037\n").unwrap();
+        keep_as_measured(&mut bare, &targets);
+        assert_eq!(bare["ice"]["measured"]["flexural_strength"].as_float(), Some(30e3));
+    }
 }
