@@ -2,7 +2,8 @@
 //! structure, and a [`Stepper`] advances it. [`CpuStepper`] is the reference: it calls
 //! [`World::step`]. Other backends (the GPU one in the `icetank-gpu` crate) keep a copy of the
 //! state on their device and leave the world exactly as the steps left it whenever `advance`
-//! returns.
+//! returns; a caller that asks for less traffic ([`Stepper::set_lazy`]) gets the motion back
+//! after each `advance` and the rest on [`Stepper::sync`].
 
 use crate::math::Vec3;
 use crate::world::{EngineError, World};
@@ -44,6 +45,23 @@ pub trait Stepper {
     /// Each step's load of structure k is added to `loads[k]` (as many structures as `loads`
     /// holds).
     fn advance(&mut self, world: &mut World, steps: u64, loads: &mut [LoadSums]) -> Result<(), StepperError>;
+
+    /// With `lazy`, `advance` may leave on the device all but the world's time, steps,
+    /// structures, bond-failure log, particle positions, velocities and spins, and the
+    /// contacts' history: forces, bond state and outputs, wall springs and mesh contacts are
+    /// brought back by [`Stepper::sync`]. For a caller that reads them only now and then (the
+    /// run loop: at samples, frames and checkpoints).
+    fn set_lazy(&mut self, _lazy: bool) {}
+
+    /// Brings every part of `world` up to date with the stepper's state.
+    fn sync(&mut self, _world: &mut World) -> Result<(), StepperError> {
+        Ok(())
+    }
+
+    /// Says that the caller changed `world` since the last `advance` (a stepper that keeps the
+    /// state on its device then takes it up again). Needed only for a change at the same step:
+    /// a world at another step or time, or with other counts, is taken up anyway.
+    fn reload(&mut self) {}
 }
 
 /// The reference stepper: [`World::step`] on the CPU's threads.

@@ -456,6 +456,12 @@ impl World {
     /// Rebuilds the contact list now (reordering particles by cell every `reorder_every`
     /// rebuilds), as the step does once anything has moved half the skin: for a stepper that
     /// watches the displacement itself ([`crate::stepper`]). A blown-up state is an error.
+    /// Whether the next [`World::rebuild_neighbours`] also sorts the particles for locality
+    /// (and so renumbers every slot).
+    pub fn reorder_due(&self) -> bool {
+        self.params.reorder_every > 0 && self.rebuilds_since_reorder.is_multiple_of(self.params.reorder_every)
+    }
+
     pub fn rebuild_neighbours(&mut self) -> Result<(), EngineError> {
         let moved = self.neighbours.max_displacement(&self.particles.positions);
         let r_max = self.particles.radii.iter().cloned().fold(0.0, f64::max);
@@ -464,7 +470,7 @@ impl World {
             // Nothing moves a diameter in a few steps unless the state has blown up.
             self.check()?;
         }
-        if self.params.reorder_every > 0 && self.rebuilds_since_reorder.is_multiple_of(self.params.reorder_every) {
+        if self.reorder_due() {
             self.reorder();
         }
         self.rebuilds_since_reorder += 1;
@@ -704,8 +710,8 @@ impl World {
             }
             let mut t = Vec3::ZERO;
             let pos = &p.positions;
-            let (bf, bt) = gather_pairs(bond_inc.of(i), &bonds.a, &bonds.b, &bonds.outputs, pos);
-            let (cf, ct) = gather_pairs(contacts.incidence.of(i), &contacts.a, &contacts.b, &contacts.outputs, pos);
+            let (bf, bt) = gather_pairs(bond_inc.of(i), &bonds.a, &bonds.outputs, pos, pos[i]);
+            let (cf, ct) = gather_pairs(contacts.incidence.of(i), &contacts.a, &contacts.outputs, pos, pos[i]);
             f += bf + cf;
             t += bt + ct;
             if p.kinds[i] == ParticleKind::Prescribed {
@@ -1160,9 +1166,9 @@ use crate::bonds::pass::ChunkBreaks;
 
 /// Force and moment on one element from its pair entries (bonds or contacts) in incidence
 /// order: the first element of a pair gets (F, M), the second (−F, −M + d × F), d from first to
-/// second.
+/// second; `at` is the element's own position (`pos[b[k]]` on its second-element entries).
 #[inline]
-fn gather_pairs(entries: &[u32], a: &[u32], b: &[u32], outputs: &[BondOutput], pos: &[Vec3]) -> (Vec3, Vec3) {
+fn gather_pairs(entries: &[u32], a: &[u32], outputs: &[BondOutput], pos: &[Vec3], at: Vec3) -> (Vec3, Vec3) {
     let (mut f, mut t) = (Vec3::ZERO, Vec3::ZERO);
     for &e in entries {
         let k = (e >> 1) as usize;
@@ -1171,7 +1177,7 @@ fn gather_pairs(entries: &[u32], a: &[u32], b: &[u32], outputs: &[BondOutput], p
             f += o.force_on_a;
             t += o.torque_on_a;
         } else {
-            let d = pos[b[k] as usize] - pos[a[k] as usize];
+            let d = at - pos[a[k] as usize];
             f -= o.force_on_a;
             t += d.cross(o.force_on_a) - o.torque_on_a;
         }

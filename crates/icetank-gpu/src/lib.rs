@@ -32,4 +32,4 @@ pub mod device;
 pub mod stepper;
 
 pub use device::{AdapterReport, Gpu, GpuError, adapters};
-pub use stepper::GpuStepper;
+pub use stepper::{GpuStepper, Traffic};

@@ -1,11 +1,13 @@
 //! The GPU stepper: the world's state in device buffers, the passes of the step recorded as
 //! compute dispatches, many steps per submission.
 //!
-//! Data flow of [`GpuStepper::advance`]: the world goes up whole; batches of steps are
+//! Data flow of [`GpuStepper::advance`]: the world goes up whole, unless the device already
+//! holds it (the world it left at the end of the last `advance`); batches of steps are
 //! recorded and submitted, each ending with a read of the small control block (how many
-//! steps ran, why the recording stopped); at an event (lists to rebuild, a bond failed) the
-//! state comes down, the host does what the CPU step would, and the state goes up again; at
-//! the end the state comes down whole and the host runs the step's guards.
+//! steps ran, why the recording stopped); at an event (lists to rebuild, candidates to find, a
+//! bond failed) what the host needs comes down, the host does what the CPU step would, and
+//! what it changed goes up again; at the end the dynamic state comes down (only the motion
+//! when lazy, the rest on `sync`) and the host runs the step's guards.
 
 use crate::device::Gpu;
 use bytemuck::{Pod, Zeroable};
@@ -177,7 +179,51 @@ pub struct GpuStepper {
     /// Items of the passes.
     sizes: Sizes,
     failure_capacity: usize,
+    /// The world (step, time and sizes) whose state the device holds, when it holds one: the
+    /// next `advance` of that world then uploads nothing.
+    resident: Option<Stamp>,
+    /// Whether `advance` brings back only the motion ([`MOTION`]); the rest waits for `sync`.
+    lazy: bool,
+    /// The world's other dynamic parts are older than the device's.
+    stale: bool,
+    /// Bytes written to and read from the device so far.
+    traffic: std::cell::Cell<Traffic>,
 }
+
+/// What a stepper has moved between host and device, bytes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Traffic {
+    pub uploaded: u64,
+    pub downloaded: u64,
+}
+
+/// Which world at which step: what the device's copy of the state belongs to.
+type Stamp = (u64, u64, usize, usize, usize);
+
+fn stamp(world: &World) -> Stamp {
+    (world.steps, world.time.to_bits(), world.particles.len(), world.bonds.len(), world.neighbours.contacts.len())
+}
+
+/// The buffers the steps change, which a full download brings back.
+const DYNAMIC: [Slot; 9] = [
+    Slot::State,
+    Slot::Load,
+    Slot::BondState,
+    Slot::BondIntact,
+    Slot::BondOut,
+    Slot::ContactHist,
+    Slot::ContactOut,
+    Slot::PlaneSprings,
+    Slot::MeshDyn,
+];
+/// What a lazy `advance` brings back: positions, velocities and spins (the guards, the
+/// recorders' extremes) and the contacts' history (the overlap guard reads the crushed depth).
+const MOTION: [Slot; 2] = [Slot::State, Slot::ContactHist];
+/// What a bond failure changes: the contact list and its length (in the parameters).
+const CONTACT_LIST: [Slot; 6] =
+    [Slot::Params, Slot::ContactPairs, Slot::ContactHist, Slot::ContactOut, Slot::ContactIncStart, Slot::ContactInc];
+/// What a candidate search changes: the structures' candidate lists and their contact history.
+const MESH: [Slot; 3] = [Slot::MeshTopo, Slot::MeshGeom, Slot::MeshDyn];
 
 impl std::fmt::Debug for GpuStepper {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -245,7 +291,21 @@ impl GpuStepper {
             bind_group: None,
             sizes: Sizes::default(),
             failure_capacity: 0,
+            resident: None,
+            lazy: false,
+            stale: false,
+            traffic: Default::default(),
         })
+    }
+
+    /// Bytes moved between host and device since the stepper was made.
+    pub fn traffic(&self) -> Traffic {
+        self.traffic.get()
+    }
+
+    fn count(&self, up: u64, down: u64) {
+        let t = self.traffic.get();
+        self.traffic.set(Traffic { uploaded: t.uploaded + up, downloaded: t.downloaded + down });
     }
 
     /// The adapter the stepper runs on.
@@ -258,36 +318,42 @@ impl GpuStepper {
         upload_data(world, failure_capacity(world)).iter().map(|d| d.len().max(16) as u64).sum()
     }
 
-    fn upload(&mut self, world: &World) -> Result<(), StepperError> {
+    /// Writes the listed buffers from `world`. A buffer that is too small gets a new, larger
+    /// one; nothing needs copying, since the whole buffer is written.
+    fn upload_slots(&mut self, world: &World, slots: &[Slot]) -> Result<(), StepperError> {
         let capacity = failure_capacity(world);
-        let data = upload_data(world, capacity);
-        if let Some((slot, d)) = data.iter().enumerate().find(|(_, d)| d.len() as u64 > self.gpu.max_buffer) {
+        let data = slot_data(world, slots, capacity);
+        if let Some((slot, d)) = slots.iter().zip(&data).find(|(_, d)| d.len() as u64 > self.gpu.max_buffer) {
             return Err(device_error(format!(
-                "the {:?} buffer needs {:.0} MB, more than the {:.0} MB one buffer may bind on {} (the case is too \
+                "the {slot:?} buffer needs {:.0} MB, more than the {:.0} MB one buffer may bind on {} (the case is too \
                  large for this device; splitting the state across buffers is not done yet)",
-                slot_of(slot),
                 d.len() as f64 / 1e6,
                 self.gpu.max_buffer as f64 / 1e6,
                 self.gpu.adapter.name
             )));
         }
         let device = &self.gpu.device;
-        let fits = self.buffers.len() == SLOTS && self.buffers.iter().zip(&data).all(|(b, d)| b.size() >= padded(d));
-        if !fits {
-            self.buffers = data
-                .iter()
-                .enumerate()
-                .map(|(k, d)| {
-                    device.create_buffer(&wgpu::BufferDescriptor {
-                        label: Some(&format!("{:?}", slot_of(k))),
-                        size: padded(d) + padded(d) / 4 / 16 * 16,
-                        usage: wgpu::BufferUsages::STORAGE
-                            | wgpu::BufferUsages::COPY_DST
-                            | wgpu::BufferUsages::COPY_SRC,
-                        mapped_at_creation: false,
-                    })
-                })
-                .collect();
+        let new_buffer = |k: Slot, d: &[u8]| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(&format!("{k:?}")),
+                size: padded(d) + padded(d) / 4 / 16 * 16,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            })
+        };
+        let mut rebind = false;
+        if self.buffers.len() != SLOTS {
+            assert_eq!(slots.len(), SLOTS, "the first upload writes every buffer");
+            self.buffers = slots.iter().zip(&data).map(|(&k, d)| new_buffer(k, d)).collect();
+            rebind = true;
+        }
+        for (&k, d) in slots.iter().zip(&data) {
+            if self.buffers[k as usize].size() < padded(d) {
+                self.buffers[k as usize] = new_buffer(k, d);
+                rebind = true;
+            }
+        }
+        if rebind {
             let entries: Vec<wgpu::BindGroupEntry> = self
                 .buffers
                 .iter()
@@ -300,26 +366,30 @@ impl GpuStepper {
                 entries: &entries,
             }));
         }
-        for (b, d) in self.buffers.iter().zip(&data) {
+        for (&k, d) in slots.iter().zip(&data) {
             if !d.is_empty() {
-                self.gpu.queue.write_buffer(b, 0, d);
+                self.gpu.queue.write_buffer(&self.buffers[k as usize], 0, d);
+                self.count(d.len() as u64, 0);
             }
         }
-        self.sizes = Sizes {
-            particles: world.particles.len() as u32,
-            bonds: world.bonds.len() as u32,
-            contacts: world.neighbours.contacts.len() as u32,
-            structures: world.structures.len() as u32,
-            candidates: world.structures.iter().map(|s| s.candidates.active.len() as u32).sum(),
-        };
-        self.failure_capacity = capacity;
+        self.sizes = sizes_of(world);
+        if slots.contains(&Slot::Failures) {
+            self.failure_capacity = capacity;
+        }
         Ok(())
+    }
+
+    /// Writes every buffer from `world`.
+    fn upload(&mut self, world: &World) -> Result<(), StepperError> {
+        let all: Vec<Slot> = (0..SLOTS).map(slot_of).collect();
+        self.upload_slots(world, &all)
     }
 
     /// Copies the listed buffers back, each as bytes of its live length.
     fn read(&self, slots: &[(Slot, usize)]) -> Result<Vec<Vec<u8>>, StepperError> {
         let device = &self.gpu.device;
         let total: u64 = slots.iter().map(|&(_, len)| padded_len(len)).sum();
+        self.count(0, total);
         if total == 0 {
             return Ok(slots.iter().map(|_| Vec::new()).collect());
         }
@@ -350,88 +420,12 @@ impl GpuStepper {
         Ok(out)
     }
 
-    /// Brings the whole dynamic state down into `world`.
-    fn download(&self, world: &mut World) -> Result<(), StepperError> {
-        let n = world.particles.len();
-        let nb = world.bonds.len();
-        let nc = world.neighbours.contacts.len();
-        let np = world.planes.len();
-        let f = 8;
-        let got = self.read(&[
-            (Slot::State, 9 * n * f),
-            (Slot::Load, 6 * n * f),
-            (Slot::BondState, 7 * nb * f),
-            (Slot::BondIntact, nb * 4),
-            (Slot::BondOut, 6 * nb * f),
-            (Slot::ContactHist, 4 * nc * f),
-            (Slot::ContactOut, 6 * nc * f),
-            (Slot::PlaneSprings, 3 * n * np * f),
-            (Slot::MeshDyn, world.structures.iter().map(|s| 16 * s.candidates.active.len()).sum::<usize>() * f),
-        ])?;
-        let reals = |k: usize| -> Vec<f64> { bytemuck::pod_collect_to_vec(&got[k]) };
-        let vec3 = |v: &[f64], i: usize| Vec3::new(v[i], v[i + 1], v[i + 2]);
-        let (state, load) = (reals(0), reals(1));
-        let p = &mut world.particles;
-        for i in 0..n {
-            p.positions[i] = vec3(&state, 9 * i);
-            p.velocities[i] = vec3(&state, 9 * i + 3);
-            p.angular_velocities[i] = vec3(&state, 9 * i + 6);
-            p.forces[i] = vec3(&load, 6 * i);
-            p.torques[i] = vec3(&load, 6 * i + 3);
-        }
-        let (bond_state, intact, bond_out): (Vec<f64>, Vec<u32>, Vec<f64>) =
-            (reals(2), bytemuck::pod_collect_to_vec(&got[3]), reals(4));
-        let b = &mut world.bonds;
-        for k in 0..nb {
-            let s = &bond_state[7 * k..7 * k + 7];
-            b.states.set(
-                k,
-                BondState {
-                    shear_force: Vec3::new(s[0], s[1], s[2]),
-                    bend_moment: Vec3::new(s[3], s[4], s[5]),
-                    twist_moment: s[6],
-                },
-            );
-            b.intact[k] = intact[k] != 0;
-            b.outputs[k] = BondOutput { force_on_a: vec3(&bond_out, 6 * k), torque_on_a: vec3(&bond_out, 6 * k + 3) };
-        }
-        let (hist, out) = (reals(5), reals(6));
-        let c = &mut world.neighbours.contacts;
-        for k in 0..nc {
-            c.springs[k] = vec3(&hist, 4 * k);
-            c.crushed[k] = hist[4 * k + 3];
-            c.outputs[k] = BondOutput { force_on_a: vec3(&out, 6 * k), torque_on_a: vec3(&out, 6 * k + 3) };
-        }
-        let springs = reals(7);
-        for (k, s) in world.plane_springs.iter_mut().enumerate() {
-            *s = vec3(&springs, 3 * k);
-        }
-        let dynamic = reals(8);
-        let mut at = 0;
-        for s in &mut world.structures {
-            let a = s.candidates.active.len();
-            let (hist, out) = (&dynamic[at..at + 4 * a], &dynamic[at + 4 * a..at + 16 * a]);
-            at += 16 * a;
-            for k in 0..a {
-                s.candidates.springs[k] = vec3(hist, 4 * k);
-                s.candidates.crushed[k] = hist[4 * k + 3];
-                let o = &out[12 * k..12 * k + 12];
-                s.outputs[k] = MeshForce {
-                    force: vec3(o, 0),
-                    torque: vec3(o, 3),
-                    moment_on_structure: vec3(o, 6),
-                    normal_force: o[9],
-                    in_contact: o[10] != 0.0,
-                    panel: o[11] as u32,
-                    ..MeshForce::default()
-                };
-            }
-            if let Some(panels) = s.panel_forces.as_mut() {
-                panels.iter_mut().for_each(|p| *p = 0.0);
-                for o in s.outputs.iter().filter(|o| o.in_contact) {
-                    panels[o.panel as usize] += o.normal_force;
-                }
-            }
+    /// Brings the listed buffers of the dynamic state ([`DYNAMIC`]) down into `world`.
+    fn download(&self, world: &mut World, slots: &[Slot]) -> Result<(), StepperError> {
+        let lens: Vec<(Slot, usize)> = slots.iter().map(|&k| (k, live_len(world, k))).collect();
+        let got = self.read(&lens)?;
+        for (&k, bytes) in slots.iter().zip(&got) {
+            write_back(world, k, bytes);
         }
         Ok(())
     }
@@ -449,6 +443,7 @@ impl GpuStepper {
     ) -> Result<(Control, Vec<[f64; 14]>), StepperError> {
         let queue = &self.gpu.queue;
         queue.write_buffer(&self.buffers[Slot::Control as usize], 0, bytemuck::bytes_of(&Control::default()));
+        self.count(std::mem::size_of::<Control>() as u64, 0);
         let mut kinematics = Vec::new();
         for (m, sum) in motion.iter().zip(sums) {
             kinematics.extend_from_slice(sum);
@@ -458,6 +453,7 @@ impl GpuStepper {
         }
         if !kinematics.is_empty() {
             queue.write_buffer(&self.buffers[Slot::MeshMotion as usize], 0, bytemuck::cast_slice(&kinematics));
+            self.count(8 * kinematics.len() as u64, 0);
         }
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
         {
@@ -550,6 +546,8 @@ impl GpuStepper {
                 2 => BreakMode::Shear,
                 _ => BreakMode::Crushing,
             };
+            // The device cleared the flag too: the host's copy stays current for list rebuilds.
+            world.bonds.intact[k] = false;
             world.bonds.intact_count -= 1;
             world.broken += 1;
             world.neighbours.contacts.push_broken_bond(a, b);
@@ -630,8 +628,13 @@ impl Stepper for GpuStepper {
     fn advance(&mut self, world: &mut World, steps: u64, loads_out: &mut [LoadSums]) -> Result<(), StepperError> {
         if !world.is_prepared() {
             world.prepare();
+            self.resident = None;
         }
-        self.upload(world)?;
+        if self.resident != Some(stamp(world)) {
+            self.upload(world)?;
+            self.stale = false;
+        }
+        self.resident = None;
         let mut last: Vec<[f64; 14]> = Vec::new();
         // The caller's sums go up with every batch and the GPU adds each step's load to them in
         // step order: the result does not depend on where batches or calls end.
@@ -671,26 +674,57 @@ impl Stepper for GpuStepper {
                 let t = world.time;
                 world.structures.iter_mut().for_each(|s| s.advance(t, world.params.dt));
             }
+            if completed > 0 {
+                self.stale = true;
+            }
             match control.halt {
                 0 if !plan.open_end => {}
-                0 | HALT_REBUILD => {
-                    self.download(world)?;
-                    if control.halt == HALT_REBUILD {
-                        world.rebuild_neighbours()?;
-                    }
+                // A structure is due a candidate search: only the positions come down and
+                // only the candidate lists go up.
+                0 => {
+                    self.download(world, &[Slot::State, Slot::MeshDyn])?;
+                    world.update_candidates();
+                    self.upload_slots(world, &MESH)?;
+                }
+                // New lists without a reorder: the positions and the contacts' history come
+                // down, the contact list, the reference positions and the candidates go up.
+                HALT_REBUILD if !world.reorder_due() => {
+                    self.download(world, &[Slot::State, Slot::ContactHist, Slot::ContactOut, Slot::MeshDyn])?;
+                    world.rebuild_neighbours()?;
+                    world.update_candidates();
+                    let slots: Vec<Slot> = CONTACT_LIST.into_iter().chain([Slot::Reference]).chain(MESH).collect();
+                    self.upload_slots(world, &slots)?;
+                }
+                HALT_REBUILD => {
+                    self.download(world, &DYNAMIC)?;
+                    world.rebuild_neighbours()?;
                     world.update_candidates();
                     self.upload(world)?;
+                    self.stale = false;
+                }
+                // Bonds failed and crushing is off: their pairs join the contact list, and only
+                // the contact list moves.
+                HALT_EVENT if world.material.crushing_strength.is_none() => {
+                    self.download(world, &[Slot::ContactHist, Slot::ContactOut])?;
+                    self.take_failures(world, control.failures)?;
+                    self.upload_slots(world, &CONTACT_LIST)?;
                 }
                 HALT_EVENT => {
-                    self.download(world)?;
+                    self.download(world, &DYNAMIC)?;
                     self.take_failures(world, control.failures)?;
                     world.crush_away();
                     self.upload(world)?;
+                    self.stale = false;
                 }
                 other => return Err(device_error(format!("the control block reads halt = {other}"))),
             }
         }
-        self.download(world)?;
+        if self.lazy {
+            self.download(world, &MOTION)?;
+        } else {
+            self.download(world, &DYNAMIC)?;
+            self.stale = false;
+        }
         for (out, l) in loads_out.iter_mut().zip(&sums) {
             *out = LoadSums { force: Vec3::new(l[0], l[1], l[2]), moment: Vec3::new(l[3], l[4], l[5]), contacts: l[6] };
         }
@@ -702,7 +736,24 @@ impl Stepper for GpuStepper {
             };
         }
         world.check_guards()?;
+        self.resident = Some(stamp(world));
         Ok(())
+    }
+
+    fn set_lazy(&mut self, lazy: bool) {
+        self.lazy = lazy;
+    }
+
+    fn sync(&mut self, world: &mut World) -> Result<(), StepperError> {
+        if self.stale && self.resident == Some(stamp(world)) {
+            self.download(world, &DYNAMIC)?;
+            self.stale = false;
+        }
+        Ok(())
+    }
+
+    fn reload(&mut self) {
+        self.resident = None;
     }
 }
 
@@ -767,8 +818,134 @@ fn flat(v: &[Vec3]) -> impl Iterator<Item = f64> + '_ {
     v.iter().flat_map(|x| x.to_array())
 }
 
+fn sizes_of(world: &World) -> Sizes {
+    Sizes {
+        particles: world.particles.len() as u32,
+        bonds: world.bonds.len() as u32,
+        contacts: world.neighbours.contacts.len() as u32,
+        structures: world.structures.len() as u32,
+        candidates: world.structures.iter().map(|s| s.candidates.active.len() as u32).sum(),
+    }
+}
+
+/// Bytes of a dynamic buffer that hold the world's state (the buffers are padded beyond).
+fn live_len(world: &World, slot: Slot) -> usize {
+    let (n, f) = (world.particles.len(), 8);
+    let (nb, nc, np) = (world.bonds.len(), world.neighbours.contacts.len(), world.planes.len());
+    match slot {
+        Slot::State => 9 * n * f,
+        Slot::Load => 6 * n * f,
+        Slot::BondState => 7 * nb * f,
+        Slot::BondIntact => nb * 4,
+        Slot::BondOut => 6 * nb * f,
+        Slot::ContactHist => 4 * nc * f,
+        Slot::ContactOut => 6 * nc * f,
+        Slot::PlaneSprings => 3 * n * np * f,
+        Slot::MeshDyn => world.structures.iter().map(|s| 16 * s.candidates.active.len()).sum::<usize>() * f,
+        other => unreachable!("{other:?} is not written by the steps"),
+    }
+}
+
+/// Puts one dynamic buffer, read back from the device, into `world`.
+fn write_back(world: &mut World, slot: Slot, bytes: &[u8]) {
+    let v: Vec<f64> = if slot == Slot::BondIntact { Vec::new() } else { bytemuck::pod_collect_to_vec(bytes) };
+    let vec3 = |v: &[f64], i: usize| Vec3::new(v[i], v[i + 1], v[i + 2]);
+    let p = &mut world.particles;
+    match slot {
+        Slot::State => {
+            for i in 0..p.len() {
+                p.positions[i] = vec3(&v, 9 * i);
+                p.velocities[i] = vec3(&v, 9 * i + 3);
+                p.angular_velocities[i] = vec3(&v, 9 * i + 6);
+            }
+        }
+        Slot::Load => {
+            for i in 0..p.len() {
+                p.forces[i] = vec3(&v, 6 * i);
+                p.torques[i] = vec3(&v, 6 * i + 3);
+            }
+        }
+        Slot::BondState => {
+            for k in 0..world.bonds.len() {
+                let s = &v[7 * k..7 * k + 7];
+                world.bonds.states.set(
+                    k,
+                    BondState {
+                        shear_force: Vec3::new(s[0], s[1], s[2]),
+                        bend_moment: Vec3::new(s[3], s[4], s[5]),
+                        twist_moment: s[6],
+                    },
+                );
+            }
+        }
+        Slot::BondIntact => {
+            let intact: Vec<u32> = bytemuck::pod_collect_to_vec(bytes);
+            for (b, &ok) in world.bonds.intact.iter_mut().zip(&intact) {
+                *b = ok != 0;
+            }
+        }
+        Slot::BondOut => {
+            for (k, o) in world.bonds.outputs.iter_mut().enumerate() {
+                *o = BondOutput { force_on_a: vec3(&v, 6 * k), torque_on_a: vec3(&v, 6 * k + 3) };
+            }
+        }
+        Slot::ContactHist => {
+            let c = &mut world.neighbours.contacts;
+            for k in 0..c.len() {
+                c.springs[k] = vec3(&v, 4 * k);
+                c.crushed[k] = v[4 * k + 3];
+            }
+        }
+        Slot::ContactOut => {
+            for (k, o) in world.neighbours.contacts.outputs.iter_mut().enumerate() {
+                *o = BondOutput { force_on_a: vec3(&v, 6 * k), torque_on_a: vec3(&v, 6 * k + 3) };
+            }
+        }
+        Slot::PlaneSprings => {
+            for (k, s) in world.plane_springs.iter_mut().enumerate() {
+                *s = vec3(&v, 3 * k);
+            }
+        }
+        Slot::MeshDyn => {
+            let mut at = 0;
+            for s in &mut world.structures {
+                let a = s.candidates.active.len();
+                let (hist, out) = (&v[at..at + 4 * a], &v[at + 4 * a..at + 16 * a]);
+                at += 16 * a;
+                for k in 0..a {
+                    s.candidates.springs[k] = vec3(hist, 4 * k);
+                    s.candidates.crushed[k] = hist[4 * k + 3];
+                    let o = &out[12 * k..12 * k + 12];
+                    s.outputs[k] = MeshForce {
+                        force: vec3(o, 0),
+                        torque: vec3(o, 3),
+                        moment_on_structure: vec3(o, 6),
+                        normal_force: o[9],
+                        in_contact: o[10] != 0.0,
+                        panel: o[11] as u32,
+                        ..MeshForce::default()
+                    };
+                }
+                if let Some(panels) = s.panel_forces.as_mut() {
+                    panels.iter_mut().for_each(|p| *p = 0.0);
+                    for o in s.outputs.iter().filter(|o| o.in_contact) {
+                        panels[o.panel as usize] += o.normal_force;
+                    }
+                }
+            }
+        }
+        other => unreachable!("{other:?} is not written by the steps"),
+    }
+}
+
 /// The bytes of every buffer, in slot order.
 fn upload_data(world: &World, failure_capacity: usize) -> Vec<Vec<u8>> {
+    let all: Vec<Slot> = (0..SLOTS).map(slot_of).collect();
+    slot_data(world, &all, failure_capacity)
+}
+
+/// The bytes of the listed buffers.
+fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize) -> Vec<Vec<u8>> {
     let p = &world.particles;
     let n = p.len();
     let b = &world.bonds;
@@ -820,60 +997,66 @@ fn upload_data(world: &World, failure_capacity: usize) -> Vec<Vec<u8>> {
     let pair = |a: &[u32], b: &[u32]| words(a.iter().zip(b).flat_map(|(&x, &y)| [x, y]));
     let outputs =
         |o: &[BondOutput]| reals(o.iter().flat_map(|o| [o.force_on_a.to_array(), o.torque_on_a.to_array()]).flatten());
-    let (mesh_topo, mesh_geom, mesh_dyn) = mesh_buffers(world);
-    let reference: Vec<Vec3> = if world.neighbours.reference.len() == n {
-        world.neighbours.reference.clone()
-    } else {
-        vec![Vec3::splat(f64::NAN); n]
-    };
-    vec![
-        bytemuck::bytes_of(&params).to_vec(),
-        bytemuck::bytes_of(&Control::default()).to_vec(),
-        reals([world.time, 0.0]),
-        reals((0..n).flat_map(|i| {
-            [p.positions[i].to_array(), p.velocities[i].to_array(), p.angular_velocities[i].to_array()]
-                .into_iter()
-                .flatten()
-        })),
-        reals((0..n).flat_map(|i| [p.forces[i].to_array(), p.torques[i].to_array()].into_iter().flatten())),
-        reals(flat(&p.external_forces)),
-        reals((0..n).flat_map(|i| [p.radii[i], p.masses[i], p.inertias[i], p.volumes[i]])),
-        words(p.kinds.iter().map(|&k| kind(k))),
-        reals(flat(&reference)),
-        pair(&b.a, &b.b),
-        reals(b.rest_lengths.iter().copied()),
-        reals(b.states.iter().flat_map(|s| {
-            [
-                s.shear_force.x,
-                s.shear_force.y,
-                s.shear_force.z,
-                s.bend_moment.x,
-                s.bend_moment.y,
-                s.bend_moment.z,
-                s.twist_moment,
-            ]
-        })),
-        words(b.intact.iter().map(|&ok| ok as u32)),
-        outputs(&b.outputs),
-        vec![0u8; failure_capacity * FAILURE_FIELDS * 8],
-        words(world.bond_incidence.start.iter().copied()),
-        words(world.bond_incidence.entries.iter().copied()),
-        pair(&c.a, &c.b),
-        reals((0..c.len()).flat_map(|k| [c.springs[k].x, c.springs[k].y, c.springs[k].z, c.crushed[k]])),
-        outputs(&c.outputs),
-        words(incidence_start(&c.incidence.start, n)),
-        words(c.incidence.entries.iter().copied()),
-        reals(
-            world.planes.iter().flat_map(|pl| {
+    let mesh = slots.iter().any(|k| MESH.contains(k)).then(|| mesh_buffers(world));
+    let one = |slot: Slot| -> Vec<u8> {
+        match slot {
+            Slot::Params => bytemuck::bytes_of(&params).to_vec(),
+            Slot::Control => bytemuck::bytes_of(&Control::default()).to_vec(),
+            Slot::Clock => reals([world.time, 0.0]),
+            Slot::State => reals((0..n).flat_map(|i| {
+                [p.positions[i].to_array(), p.velocities[i].to_array(), p.angular_velocities[i].to_array()]
+                    .into_iter()
+                    .flatten()
+            })),
+            Slot::Load => {
+                reals((0..n).flat_map(|i| [p.forces[i].to_array(), p.torques[i].to_array()].into_iter().flatten()))
+            }
+            Slot::External => reals(flat(&p.external_forces)),
+            Slot::Props => reals((0..n).flat_map(|i| [p.radii[i], p.masses[i], p.inertias[i], p.volumes[i]])),
+            Slot::Kinds => words(p.kinds.iter().map(|&k| kind(k))),
+            Slot::Reference => {
+                if world.neighbours.reference.len() == n {
+                    reals(flat(&world.neighbours.reference))
+                } else {
+                    reals(vec![f64::NAN; 3 * n])
+                }
+            }
+            Slot::BondPairs => pair(&b.a, &b.b),
+            Slot::BondRest => reals(b.rest_lengths.iter().copied()),
+            Slot::BondState => reals(b.states.iter().flat_map(|s| {
+                [
+                    s.shear_force.x,
+                    s.shear_force.y,
+                    s.shear_force.z,
+                    s.bend_moment.x,
+                    s.bend_moment.y,
+                    s.bend_moment.z,
+                    s.twist_moment,
+                ]
+            })),
+            Slot::BondIntact => words(b.intact.iter().map(|&ok| ok as u32)),
+            Slot::BondOut => outputs(&b.outputs),
+            Slot::Failures => vec![0u8; failure_capacity * FAILURE_FIELDS * 8],
+            Slot::BondIncStart => words(world.bond_incidence.start.iter().copied()),
+            Slot::BondInc => words(world.bond_incidence.entries.iter().copied()),
+            Slot::ContactPairs => pair(&c.a, &c.b),
+            Slot::ContactHist => {
+                reals((0..c.len()).flat_map(|k| [c.springs[k].x, c.springs[k].y, c.springs[k].z, c.crushed[k]]))
+            }
+            Slot::ContactOut => outputs(&c.outputs),
+            Slot::ContactIncStart => words(incidence_start(&c.incidence.start, n)),
+            Slot::ContactInc => words(c.incidence.entries.iter().copied()),
+            Slot::Planes => reals(world.planes.iter().flat_map(|pl| {
                 [pl.point.x, pl.point.y, pl.point.z, pl.normal.x, pl.normal.y, pl.normal.z, pl.friction]
-            }),
-        ),
-        reals(flat(&world.plane_springs)),
-        mesh_topo,
-        reals(mesh_geom),
-        reals(mesh_dyn),
-        reals(vec![0.0; world.structures.len() * motion_stride()]),
-    ]
+            })),
+            Slot::PlaneSprings => reals(flat(&world.plane_springs)),
+            Slot::MeshTopo => mesh.as_ref().map_or_else(Vec::new, |m| m.0.clone()),
+            Slot::MeshGeom => mesh.as_ref().map_or_else(Vec::new, |m| reals(m.1.iter().copied())),
+            Slot::MeshDyn => mesh.as_ref().map_or_else(Vec::new, |m| reals(m.2.iter().copied())),
+            Slot::MeshMotion => reals(vec![0.0; world.structures.len() * motion_stride()]),
+        }
+    };
+    slots.iter().map(|&k| one(k)).collect()
 }
 
 /// The structures' meshes and candidates in the layout of mesh.wgsl: a header per structure

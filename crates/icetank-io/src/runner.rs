@@ -442,6 +442,9 @@ fn drive(
     };
 
     let mut stepper = (opts.stepper)(lc.case.run.backend)?;
+    // The run reads the bonds, contacts and forces only at samples, frames, snapshots and
+    // checkpoints: it syncs the world there.
+    stepper.set_lazy(true);
     let result: Result<(), RunError> = (|| {
         while world.steps < total {
             let events = Events {
@@ -475,7 +478,19 @@ fn drive(
             if world.steps.is_multiple_of(world.params.guard_every.max(1)) {
                 extremes.observe(world, t, level);
             }
-            if t > -0.5 * dt {
+            let in_tow = t > -0.5 * dt;
+            let sample_due = in_tow && (energy.reference.is_none() || loads.sample_ends(t));
+            let next_frame = frames.times.len() as f64 * plan.frame_interval;
+            let frame_due = in_tow
+                && plan.frame_interval > 0.0
+                && t >= next_frame - 0.5 * dt
+                && next_frame <= plan.duration + 0.5 * dt;
+            let snapshot_due =
+                in_tow && plan.snapshot_times.get(snapshots_written as usize).is_some_and(|&ts| t >= ts - 0.5 * dt);
+            if sample_due || frame_due || snapshot_due {
+                stepper.sync(world).map_err(RunError::from_stepper)?;
+            }
+            if in_tow {
                 energy.start(world);
                 let s = loads.sums();
                 if !(s.force.is_finite() && s.moment.is_finite()) {
@@ -489,16 +504,12 @@ fn drive(
                 if loads.close_sample(t, world)? {
                     energy.record(t, world)?;
                 }
-                if plan.frame_interval > 0.0 {
-                    let next = frames.times.len() as f64 * plan.frame_interval;
-                    if t >= next - 0.5 * dt && next <= plan.duration + 0.5 * dt {
-                        world.check()?;
-                        frames.write(dir, next, world)?;
-                    }
+                if frame_due {
+                    world.check()?;
+                    frames.write(dir, next_frame, world)?;
                 }
-                if let Some(&ts) = plan.snapshot_times.get(snapshots_written as usize)
-                    && t >= ts - 0.5 * dt
-                {
+                if snapshot_due {
+                    let ts = plan.snapshot_times[snapshots_written as usize];
                     world.check()?;
                     let p = snap_dir.join(format!("snapshot_{:02}_t{:06.2}s.png", snapshots_written, ts));
                     crate::plots::plot_snapshot(&p, world, ts, &title)?;
@@ -512,6 +523,7 @@ fn drive(
                 Interval::WallClock(s) => last_checkpoint_wall.elapsed().as_secs_f64() >= s,
             };
             if due || stop_now {
+                stepper.sync(world).map_err(RunError::from_stepper)?;
                 checkpoint(
                     world,
                     &mut loads,
@@ -541,6 +553,7 @@ fn drive(
                 last_report = Instant::now();
             }
         }
+        stepper.sync(world).map_err(RunError::from_stepper)?;
         world.check()?;
         Ok(())
     })();

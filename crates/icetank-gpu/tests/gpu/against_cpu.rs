@@ -210,3 +210,57 @@ fn the_standard_problem_agrees_with_the_cpu_after_two_thousand_steps() {
     assert!((la - lb).length() <= 1e-6 * la.length(), "load {la} vs {lb}");
     assert!((a[0].force - b[0].force).length() <= 1e-6 * a[0].force.length());
 }
+
+/// The run loop's stepper keeps the state on the device between advances and brings back only
+/// the motion (`set_lazy`), the rest on `sync`: the same bits as a stepper that brings back
+/// everything, through candidate searches, list rebuilds and bond failures. A change the caller
+/// makes at the same step is taken up after `reload`, as a fresh stepper takes it.
+#[test]
+fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
+    let (Some(mut lazy), Some(mut whole)) = (harness::gpu(), harness::gpu()) else { return };
+    lazy.set_lazy(true);
+    let (mut a, mut b) = (towed_cylinder(), towed_cylinder());
+    for _ in 0..12 {
+        let (mut la, mut lb) = ([LoadSums::default()], [LoadSums::default()]);
+        lazy.advance(&mut a, 100, &mut la).unwrap();
+        whole.advance(&mut b, 100, &mut lb).unwrap();
+        assert_eq!(la, lb, "load sums at step {}", a.steps);
+        assert_eq!(a.particles.positions, b.particles.positions, "positions at step {}", a.steps);
+        assert_eq!(a.particles.velocities, b.particles.velocities);
+        assert_eq!(a.broken, b.broken);
+    }
+    assert!(b.broken > 0 && b.neighbours.builds > 1, "failures and rebuilds happened");
+    let (t_lazy, t_whole) = (lazy.traffic(), whole.traffic());
+    eprintln!("12 advances of 100 steps: lazy {t_lazy:?}, whole {t_whole:?} bytes");
+    assert_eq!(t_lazy.uploaded, t_whole.uploaded, "neither takes the state up again between advances");
+    // Each of the whole stepper's advances also brings back the forces (48 bytes an element),
+    // the bond state and outputs (56 + 48 a bond): the lazy one leaves them on the device.
+    let left_on_device = 12 * (48 * a.particles.len() + 104 * a.bonds.len()) as u64;
+    assert!(
+        t_whole.downloaded - t_lazy.downloaded >= left_on_device,
+        "the lazy stepper reads back less by at least {left_on_device} bytes: {t_lazy:?} against {t_whole:?}"
+    );
+    assert_ne!(a.particles.forces, b.particles.forces, "the forces stayed on the device");
+    lazy.sync(&mut a).unwrap();
+    assert_eq!(a.particles.forces, b.particles.forces);
+    assert_eq!(a.particles.torques, b.particles.torques);
+    for k in 0..a.bonds.len() {
+        assert_eq!(a.bonds.states.get(k), b.bonds.states.get(k), "bond {k}");
+    }
+    assert_eq!(a.bonds.outputs, b.bonds.outputs);
+    assert_eq!(a.neighbours.contacts.springs, b.neighbours.contacts.springs);
+    assert_eq!(a.neighbours.contacts.outputs, b.neighbours.contacts.outputs);
+    assert_eq!(a.structures[0].outputs, b.structures[0].outputs);
+
+    // The same change to both worlds at the same step.
+    for w in [&mut a, &mut b] {
+        for f in w.particles.external_forces.iter_mut() {
+            *f = Vec3::new(0.0, 0.0, -0.02);
+        }
+    }
+    lazy.reload();
+    let Some(mut fresh) = harness::gpu() else { return };
+    lazy.advance(&mut a, 200, &mut []).unwrap();
+    fresh.advance(&mut b, 200, &mut []).unwrap();
+    assert_eq!(a.particles.positions, b.particles.positions, "after reload the change is taken up");
+}
