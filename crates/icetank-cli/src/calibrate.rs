@@ -354,10 +354,13 @@ pub(crate) fn describe(r: &icetank_core::calibration::Report) -> String {
 fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> {
     use icetank_core::calibration::{Report, Targets, calibrate_reporting, evaluate};
     let specimen = specimen_of(a, radius, layers);
-    let start = bonds_of(a, a.modulus.unwrap_or(a.element_modulus));
+    // E_p starts from --element-modulus with a modulus target too: the plate test costs about
+    // ∝ E_p (its sheet is 6 l_c wide, l_c ∝ E_p^¼, and Δt ∝ 1/√E_p), so a first plate at a
+    // soft E_p is cheap, and the ratio E/E_p it measures changes little with E_p (the bonds'
+    // stiffness is ∝ E_p), so the second plate lands near the target.
+    let start = bonds_of(a, a.element_modulus);
     let started = std::time::Instant::now();
     let (bonds, bending, compression, plate, iterations, converged) = if a.evaluate {
-        let start = bonds_of(a, a.element_modulus);
         let plate = specimen.method == icetank_core::calibration::Method::Cantilever;
         let it = evaluate(start, &specimen, true, plate).map_err(|e| Failure::Run(e.to_string()))?;
         (it.bonds, it.bending, it.compression, it.plate, 1, true)
