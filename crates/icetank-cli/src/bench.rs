@@ -56,12 +56,26 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
     let (mut stepper, gpu) = crate::open_stepper(backend, &w)?;
     let mut loads = [icetank_core::stepper::LoadSums::default()];
     let fail = |e: icetank_core::stepper::StepperError| Failure::Run(e.to_string());
-    stepper.advance(&mut w, a.warmup, &mut loads).map_err(fail)?;
+    // In chunks of the guards' interval, as the run loop drives the stepper: a GPU figure then
+    // includes what each chunk reads back (the motion, for the guards).
+    let chunk = w.params.guard_every.max(1);
+    stepper.set_lazy(true);
+    let mut advance = |w: &mut icetank_core::World, steps: u64| -> CliResult<()> {
+        let mut done = 0;
+        while done < steps {
+            let n = chunk.min(steps - done);
+            stepper.advance(w, n, &mut loads).map_err(fail)?;
+            done += n;
+        }
+        Ok(())
+    };
+    advance(&mut w, a.warmup)?;
     let broken_warm = w.broken;
     w.timings = Default::default();
     let t = Instant::now();
-    stepper.advance(&mut w, a.steps, &mut loads).map_err(fail)?;
+    advance(&mut w, a.steps)?;
     let wall = t.elapsed().as_secs_f64();
+    stepper.sync(&mut w).map_err(fail)?;
     let rate = n as f64 * a.steps as f64 / wall;
     let rss = status_bytes("VmHWM:");
     let per_element = rss.saturating_sub(baseline) as f64 / n as f64;
@@ -91,6 +105,7 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
             "n_bonds": w.bonds.len(),
             "steps": a.steps,
             "warmup_steps": a.warmup,
+            "chunk_steps": chunk,
             "wall_s": wall,
             "peak_rss_bytes": rss,
             "baseline_rss_bytes": baseline,

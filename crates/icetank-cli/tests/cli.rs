@@ -349,7 +349,7 @@ fn a_killed_run_resumes_bit_identically() {
     }
     let resumed = icetank(&["run", "--resume", killed.to_str().unwrap(), "--quiet"]);
     assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
-    for f in ["loads.csv", "bond_breaks.csv"] {
+    for f in ["loads.csv", "bond_breaks.csv", "energy.csv"] {
         assert_eq!(std::fs::read(straight.join(f)).unwrap(), std::fs::read(killed.join(f)).unwrap(), "{f}");
     }
     let _ = std::fs::remove_dir_all(straight);
@@ -923,6 +923,14 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
         serde_json::from_str(&std::fs::read_to_string(cpu.join("summary.json")).unwrap()).unwrap();
     let (a, b) = (on_cpu["ice_load_n"]["mean"].as_f64().unwrap(), summary["ice_load_n"]["mean"].as_f64().unwrap());
     assert!((a - b).abs() <= 0.02 * a.abs(), "mean ice load {b} N on the GPU, {a} N on the CPU");
+    // The GPU books the same energy budget: the structure's work, what the ice dissipated, and
+    // a residual as small as the CPU's.
+    for key in ["work_j", "dissipated_j", "crushing_j"] {
+        let (c, g) = (on_cpu["energy"][key].as_f64().unwrap(), summary["energy"][key].as_f64().unwrap());
+        assert!(c > 0.0 && (c - g).abs() <= 0.02 * c, "{key}: {g} J on the GPU, {c} J on the CPU");
+    }
+    let residual = |s: &serde_json::Value| s["energy"]["residual_fraction"].as_f64().unwrap().abs();
+    assert!(residual(&summary) <= 0.01 + 2.0 * residual(&on_cpu), "GPU residual {}", summary["energy"]);
 
     // Killed after a checkpoint, then resumed: the same bytes as the run never stopped.
     let killed = tmp("gpu-killed");
@@ -943,7 +951,7 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     let _ = child.wait();
     let again = icetank(&["run", "--resume", killed.to_str().unwrap(), "--quiet"]);
     assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
-    for f in ["loads.csv", "bond_breaks.csv"] {
+    for f in ["loads.csv", "bond_breaks.csv", "energy.csv"] {
         assert_eq!(std::fs::read(straight.join(f)).unwrap(), std::fs::read(killed.join(f)).unwrap(), "{f}");
     }
 

@@ -17,10 +17,13 @@
 //! away. At each event the recording stops, the state comes back, the host acts with the
 //! CPU engine's own code, and the state goes up again.
 //!
+//! The energy budget is booked on the GPU too: each element books its share of the step
+//! (its bonds' and contacts' dashpots, sliding, crushing and fracture, its walls, water and
+//! applied load, the structures' work), and a fixed tree adds the step's sum to the ledger,
+//! which comes back with the rest of the state.
+//!
 //! ## Not yet on the GPU
-//! The energy budget: `World::energy` does not advance on the GPU, so a GPU run's
-//! energy.csv holds the stored energies but no work, dissipation or fracture terms. The
-//! neighbour build itself (a cell sort), and a transfer of only what changed at an event.
+//! The neighbour build itself (a cell sort): the host rebuilds the lists at events.
 //!
 //! ## Determinism
 //! No floating-point atomics: every element gathers its own entries in a fixed order, bond

@@ -13,6 +13,7 @@ use crate::device::Gpu;
 use bytemuck::{Pod, Zeroable};
 use icetank_core::bonds::{BondBreak, BondOutput, BondState, BreakMode};
 use icetank_core::contact::damping_ratio_for_restitution;
+use icetank_core::energy::EnergyLedger;
 use icetank_core::math::GRAVITY;
 use icetank_core::particles::ParticleKind;
 use icetank_core::stepper::{LoadSums, Stepper, StepperError};
@@ -111,9 +112,20 @@ enum Slot {
     MeshGeom,
     MeshDyn,
     MeshMotion,
+    ContactEnergy,
+    BondEnergy,
+    Ledger,
 }
 
-const SLOTS: usize = 28;
+const SLOTS: usize = 31;
+
+/// Floats of the ledger's sums and of each of its partial sums, one per workgroup of the
+/// per-element passes (BOOKED in common.wgsl).
+const BOOKED: usize = 7;
+/// Floats per structure candidate in mesh_dyn: the history (4), then the output (OUTPUT in
+/// mesh.wgsl).
+const MESH_HISTORY: usize = 4;
+const MESH_OUTPUT: usize = 17;
 
 /// The passes, each a kernel of its own `.wgsl` file.
 #[derive(Clone, Copy, Debug)]
@@ -129,9 +141,10 @@ enum Pass {
     MeshApply,
     MeshLoad,
     CrushWatch,
+    LedgerTotal,
 }
 
-const PASSES: [(Pass, &str, &str); 11] = [
+const PASSES: [(Pass, &str, &str); 12] = [
     (Pass::KickDrift, "integrate", "kick_drift"),
     (Pass::Watch, "neighbours", "watch"),
     (Pass::Contacts, "contacts", "contacts"),
@@ -143,6 +156,7 @@ const PASSES: [(Pass, &str, &str); 11] = [
     (Pass::MeshApply, "mesh", "mesh_apply"),
     (Pass::MeshLoad, "mesh", "mesh_load"),
     (Pass::CrushWatch, "integrate", "crush_watch"),
+    (Pass::LedgerTotal, "energy", "ledger_total"),
 ];
 
 fn kernel_source(file: &str) -> String {
@@ -153,6 +167,7 @@ fn kernel_source(file: &str) -> String {
         "bonds" => include_str!("kernels/bonds.wgsl"),
         "gather" => include_str!("kernels/gather.wgsl"),
         "mesh" => include_str!("kernels/mesh.wgsl"),
+        "energy" => include_str!("kernels/energy.wgsl"),
         other => unreachable!("no kernel file {other}"),
     };
     format!("{}\n{}", include_str!("kernels/common.wgsl"), body)
@@ -205,7 +220,7 @@ fn stamp(world: &World) -> Stamp {
 }
 
 /// The buffers the steps change, which a full download brings back.
-const DYNAMIC: [Slot; 9] = [
+const DYNAMIC: [Slot; 10] = [
     Slot::State,
     Slot::Load,
     Slot::BondState,
@@ -215,13 +230,21 @@ const DYNAMIC: [Slot; 9] = [
     Slot::ContactOut,
     Slot::PlaneSprings,
     Slot::MeshDyn,
+    Slot::Ledger,
 ];
 /// What a lazy `advance` brings back: positions, velocities and spins (the guards, the
 /// recorders' extremes) and the contacts' history (the overlap guard reads the crushed depth).
 const MOTION: [Slot; 2] = [Slot::State, Slot::ContactHist];
 /// What a bond failure changes: the contact list and its length (in the parameters).
-const CONTACT_LIST: [Slot; 6] =
-    [Slot::Params, Slot::ContactPairs, Slot::ContactHist, Slot::ContactOut, Slot::ContactIncStart, Slot::ContactInc];
+const CONTACT_LIST: [Slot; 7] = [
+    Slot::Params,
+    Slot::ContactPairs,
+    Slot::ContactHist,
+    Slot::ContactOut,
+    Slot::ContactIncStart,
+    Slot::ContactInc,
+    Slot::ContactEnergy,
+];
 /// What a candidate search changes: the structures' candidate lists and their contact history.
 const MESH: [Slot; 3] = [Slot::MeshTopo, Slot::MeshGeom, Slot::MeshDyn];
 
@@ -315,7 +338,8 @@ impl GpuStepper {
 
     /// Device memory the state of `world` takes, bytes.
     pub fn memory_needed(world: &World) -> u64 {
-        upload_data(world, failure_capacity(world)).iter().map(|d| d.len().max(16) as u64).sum()
+        let data = upload_data(world, failure_capacity(world));
+        data.iter().enumerate().map(|(k, d)| buffer_size(world, slot_of(k), d)).sum()
     }
 
     /// Writes the listed buffers from `world`. A buffer that is too small gets a new, larger
@@ -323,20 +347,24 @@ impl GpuStepper {
     fn upload_slots(&mut self, world: &World, slots: &[Slot]) -> Result<(), StepperError> {
         let capacity = failure_capacity(world);
         let data = slot_data(world, slots, capacity);
-        if let Some((slot, d)) = slots.iter().zip(&data).find(|(_, d)| d.len() as u64 > self.gpu.max_buffer) {
+        let needed: Vec<u64> = slots.iter().zip(&data).map(|(&k, d)| buffer_size(world, k, d)).collect();
+        if let Some((slot, &bytes)) = slots.iter().zip(&needed).find(|(_, b)| **b > self.gpu.max_buffer) {
             return Err(device_error(format!(
                 "the {slot:?} buffer needs {:.0} MB, more than the {:.0} MB one buffer may bind on {} (the case is too \
                  large for this device; splitting the state across buffers is not done yet)",
-                d.len() as f64 / 1e6,
+                bytes as f64 / 1e6,
                 self.gpu.max_buffer as f64 / 1e6,
                 self.gpu.adapter.name
             )));
         }
         let device = &self.gpu.device;
-        let new_buffer = |k: Slot, d: &[u8]| {
+        // The lists that grow between full uploads (contacts, structure candidates) get a
+        // quarter more room, so that growing a little does not make a new buffer each time.
+        let new_buffer = |k: Slot, size: u64| {
+            let room = if CONTACT_LIST.contains(&k) || MESH.contains(&k) { size / 4 / 16 * 16 } else { 0 };
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(&format!("{k:?}")),
-                size: padded(d) + padded(d) / 4 / 16 * 16,
+                size: size + room,
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
                 mapped_at_creation: false,
             })
@@ -344,12 +372,12 @@ impl GpuStepper {
         let mut rebind = false;
         if self.buffers.len() != SLOTS {
             assert_eq!(slots.len(), SLOTS, "the first upload writes every buffer");
-            self.buffers = slots.iter().zip(&data).map(|(&k, d)| new_buffer(k, d)).collect();
+            self.buffers = slots.iter().zip(&needed).map(|(&k, &size)| new_buffer(k, size)).collect();
             rebind = true;
         }
-        for (&k, d) in slots.iter().zip(&data) {
-            if self.buffers[k as usize].size() < padded(d) {
-                self.buffers[k as usize] = new_buffer(k, d);
+        for (&k, &size) in slots.iter().zip(&needed) {
+            if self.buffers[k as usize].size() < size {
+                self.buffers[k as usize] = new_buffer(k, size);
                 rebind = true;
             }
         }
@@ -469,14 +497,14 @@ impl GpuStepper {
                     Pass::Mesh => z.candidates,
                     Pass::MeshApply => z.particles * with_mesh as u32,
                     Pass::MeshLoad => z.structures,
-                    Pass::EndOfStep => 1,
+                    Pass::EndOfStep | Pass::LedgerTotal => 1,
                 };
                 if items == 0 {
                     return;
                 }
                 pass.set_pipeline(&self.pipelines[p as usize]);
                 match p {
-                    Pass::EndOfStep => pass.dispatch_workgroups(1, 1, 1),
+                    Pass::EndOfStep | Pass::LedgerTotal => pass.dispatch_workgroups(1, 1, 1),
                     Pass::MeshLoad => pass.dispatch_workgroups(items, 1, 1),
                     _ => {
                         let groups = items.div_ceil(WORKGROUP);
@@ -494,6 +522,7 @@ impl GpuStepper {
                 Pass::MeshLoad,
                 Pass::Kick,
                 Pass::CrushWatch,
+                Pass::LedgerTotal,
                 Pass::EndOfStep,
             ];
             for s in 0..full {
@@ -794,12 +823,27 @@ fn slot_of(k: usize) -> Slot {
         MeshGeom,
         MeshDyn,
         MeshMotion,
+        ContactEnergy,
+        BondEnergy,
+        Ledger,
     ][k]
 }
 
 /// Buffer sizes are multiples of 16 bytes, and never zero (an empty array still binds).
 fn padded(d: &[u8]) -> u64 {
     padded_len(d.len()).max(16)
+}
+
+/// Bytes the buffer of `slot` needs: its data, or for the energy bookings of contacts and
+/// bonds, which each step writes before it reads them (they are sized, never written from the
+/// host), what the steps write into them.
+fn buffer_size(world: &World, slot: Slot, data: &[u8]) -> u64 {
+    let floats = match slot {
+        Slot::ContactEnergy => 3 * world.neighbours.contacts.len(),
+        Slot::BondEnergy => world.bonds.len(),
+        _ => return padded(data),
+    };
+    padded_len(8 * floats).max(16)
 }
 
 fn padded_len(len: usize) -> u64 {
@@ -841,7 +885,10 @@ fn live_len(world: &World, slot: Slot) -> usize {
         Slot::ContactHist => 4 * nc * f,
         Slot::ContactOut => 6 * nc * f,
         Slot::PlaneSprings => 3 * n * np * f,
-        Slot::MeshDyn => world.structures.iter().map(|s| 16 * s.candidates.active.len()).sum::<usize>() * f,
+        Slot::MeshDyn => {
+            world.structures.iter().map(|s| (MESH_HISTORY + MESH_OUTPUT) * s.candidates.active.len()).sum::<usize>() * f
+        }
+        Slot::Ledger => 7 * f,
         other => unreachable!("{other:?} is not written by the steps"),
     }
 }
@@ -910,12 +957,12 @@ fn write_back(world: &mut World, slot: Slot, bytes: &[u8]) {
             let mut at = 0;
             for s in &mut world.structures {
                 let a = s.candidates.active.len();
-                let (hist, out) = (&v[at..at + 4 * a], &v[at + 4 * a..at + 16 * a]);
-                at += 16 * a;
+                let (hist, out) = (&v[at..at + MESH_HISTORY * a], &v[at + MESH_HISTORY * a..]);
+                at += (MESH_HISTORY + MESH_OUTPUT) * a;
                 for k in 0..a {
-                    s.candidates.springs[k] = vec3(hist, 4 * k);
-                    s.candidates.crushed[k] = hist[4 * k + 3];
-                    let o = &out[12 * k..12 * k + 12];
+                    s.candidates.springs[k] = vec3(hist, MESH_HISTORY * k);
+                    s.candidates.crushed[k] = hist[MESH_HISTORY * k + 3];
+                    let o = &out[MESH_OUTPUT * k..MESH_OUTPUT * (k + 1)];
                     s.outputs[k] = MeshForce {
                         force: vec3(o, 0),
                         torque: vec3(o, 3),
@@ -923,7 +970,10 @@ fn write_back(world: &mut World, slot: Slot, bytes: &[u8]) {
                         normal_force: o[9],
                         in_contact: o[10] != 0.0,
                         panel: o[11] as u32,
-                        ..MeshForce::default()
+                        stored: o[12],
+                        damped: o[13],
+                        slid: o[14],
+                        crushing: o[15],
                     };
                 }
                 if let Some(panels) = s.panel_forces.as_mut() {
@@ -933,6 +983,17 @@ fn write_back(world: &mut World, slot: Slot, bytes: &[u8]) {
                     }
                 }
             }
+        }
+        Slot::Ledger => {
+            world.energy = EnergyLedger {
+                work: v[0],
+                bond_damping: v[1],
+                contact_damping: v[2],
+                friction: v[3],
+                drag: v[4],
+                fracture: v[5],
+                crushing: v[6],
+            };
         }
         other => unreachable!("{other:?} is not written by the steps"),
     }
@@ -1054,6 +1115,13 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize) -> Vec<Vec<
             Slot::MeshGeom => mesh.as_ref().map_or_else(Vec::new, |m| reals(m.1.iter().copied())),
             Slot::MeshDyn => mesh.as_ref().map_or_else(Vec::new, |m| reals(m.2.iter().copied())),
             Slot::MeshMotion => reals(vec![0.0; world.structures.len() * motion_stride()]),
+            Slot::ContactEnergy | Slot::BondEnergy => Vec::new(),
+            Slot::Ledger => {
+                let e = world.energy;
+                let sums = [e.work, e.bond_damping, e.contact_damping, e.friction, e.drag, e.fracture, e.crushing];
+                let partials = n.div_ceil(WORKGROUP as usize) * BOOKED;
+                reals(sums.into_iter().chain(std::iter::repeat_n(0.0, partials)))
+            }
         }
     };
     slots.iter().map(|&k| one(k)).collect()
@@ -1107,6 +1175,8 @@ fn mesh_buffers(world: &World) -> (Vec<u8>, Vec<f64>, Vec<f64>) {
                 o.force.to_array().into_iter().chain(o.torque.to_array()).chain(o.moment_on_structure.to_array()),
             );
             dynamic.extend([o.normal_force, o.in_contact as u32 as f64, o.panel as f64]);
+            // The energies each step writes afresh, and the structure's work.
+            dynamic.extend([o.stored, o.damped, o.slid, o.crushing, 0.0]);
         }
         h[12] = m.closed as u32;
         h[13] = (si * motion_stride() + 14) as u32;

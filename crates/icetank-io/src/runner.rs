@@ -373,20 +373,13 @@ fn drive(
     lc: &LoadedCase,
     world: &mut World,
     plan: &RunPlan,
-    mut warnings: Vec<String>,
+    warnings: Vec<String>,
     state: RecorderState,
     opts: &RunOptions,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<RunOutcome, RunError> {
     let dir = &opts.out;
     let dt = world.params.dt;
-    if lc.case.run.backend == crate::case::Backend::Gpu {
-        warnings.push(
-            "the gpu backend does not book the energy budget yet: energy.csv and summary.json's energy hold the \
-             stored energies, but no work, dissipation or fracture (docs/gpu.md)"
-                .into(),
-        );
-    }
     let total = ((plan.settle + plan.duration) / dt).ceil() as u64;
     let mut loads = LoadRecorder::open(
         &dir.join("loads.csv"),

@@ -4,7 +4,10 @@
 //   σ = F_n/A + |M_b| R̄/I,  τ = |F_s|/A + |M_t| R̄/J,
 // and failure: in tension when σ > σ_b^n, in shear when τ > σ_b^s + μ_b max(0, −F_n/A), in
 // crushing when −F_n/A passes the crushing strength. A failure is appended to `failures`
-// (bond, time, mode, σ, τ, centre) and stops the recording at the end of the step.
+// (bond, time, mode, σ, τ, centre) and stops the recording at the end of the step. What the
+// dashpots took over the step, or at failure the energy released (what the bond held less
+// what the contact replacing it holds at once), goes to bond_energy: the first element books
+// it as damping while the bond is intact, as fracture in the step it fails.
 
 const TENSILE: Real = 1.0lf;
 const SHEAR: Real = 2.0lf;
@@ -19,7 +22,11 @@ fn zero_output(k: u32) {
 @compute @workgroup_size(64)
 fn bonds(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let k = item(gid, groups);
-    if halted() || k >= count(params.n_bonds) || bond_intact[k] == 0u {
+    if halted() || k >= count(params.n_bonds) {
+        return;
+    }
+    if bond_intact[k] == 0u {
+        bond_energy[k] = 0.0lf;
         return;
     }
     let ia = bond_pairs[2u * k];
@@ -74,6 +81,14 @@ fn bonds(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
         }
         bond_intact[k] = 0u;
         zero_output(k);
+        let held = 0.5lf * normal_force * normal_force / (kn * area)
+            + 0.5lf * dot3(shear_force, shear_force) / (ks * area)
+            + 0.5lf * twist_moment * twist_moment / (ks * polar)
+            + 0.5lf * dot3(bend_moment, bend_moment) / (kn * bend_inertia);
+        let pressed = max(ra + rb - dist, 0.0lf);
+        let rmin = min(ra, rb);
+        let contact = 0.5lf * (params.bond_modulus * PI * rmin * rmin / (ra + rb)) * pressed * pressed;
+        bond_energy[k] = held - contact;
         let slot = atomicAdd(&ctl.failures, 1u);
         if slot < count(params.failure_capacity) {
             let f = 8u * slot;
@@ -104,6 +119,7 @@ fn bonds(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
         damp_t = cb * params.bond_twist_ratio * wt;
         damp_b = wbend * cb;
     }
+    bond_energy[k] = (damp_n * vn + dot3(damp_s, vs) + damp_t * wt + dot3(damp_b, wbend)) * dt;
     let shear_total = shear_force + damp_s;
     let force_on_a = n * (normal_force + damp_n) + shear_total;
     let torque_on_a = cross3(centre - pa, shear_total) + n * (twist_moment + damp_t) + bend_moment + damp_b;

@@ -139,6 +139,70 @@ fn effective_mass(ma: Real, mb: Real) -> Real {
 @group(0) @binding(25) var<storage, read_write> mesh_geom: array<Real>;
 @group(0) @binding(26) var<storage, read_write> mesh_dyn: array<Real>;
 @group(0) @binding(27) var<storage, read_write> mesh_motion: array<Real>;
+// The energy budget (energy.wgsl): what each contact and bond took over the step, and the
+// ledger with its partial sums.
+@group(0) @binding(28) var<storage, read_write> contact_energy: array<Real>;
+@group(0) @binding(29) var<storage, read_write> bond_energy: array<Real>;
+@group(0) @binding(30) var<storage, read_write> ledger: array<Real>;
+
+// What one element books over a step, in the fields of icetank_core::energy::EnergyLedger, J.
+struct Booking {
+    work: Real,
+    bond_damping: Real,
+    contact_damping: Real,
+    friction: Real,
+    drag: Real,
+    fracture: Real,
+    crushing: Real,
+};
+
+const NO_BOOKING: Booking = Booking(0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.0lf);
+// The ledger: the run's sums (BOOKED, in the order of Booking), then one partial sum per
+// workgroup of the per-element passes (energy.wgsl adds them up).
+const BOOKED: u32 = 7u;
+var<workgroup> shares: array<Booking, WORKGROUP>;
+
+// Workgroups of the per-element passes, each with its partial in the ledger.
+fn booking_groups() -> u32 {
+    return (count(params.n_particles) + WORKGROUP - 1u) / WORKGROUP;
+}
+
+// The workgroup's bookings summed in a fixed tree; the sum goes to the workgroup's partial
+// (added to it when `add`, as the structures' pass adds to the gather's). Every invocation
+// calls it, halted or not, so that all reach the barriers.
+fn book(share: Booking, lane: u32, wid: vec3<u32>, groups: vec3<u32>, stop: bool, add: bool) {
+    shares[lane] = share;
+    workgroupBarrier();
+    for (var width = WORKGROUP / 2u; width > 0u; width = width / 2u) {
+        if lane < width {
+            let a = shares[lane];
+            let b = shares[lane + width];
+            shares[lane] = Booking(
+                a.work + b.work,
+                a.bond_damping + b.bond_damping,
+                a.contact_damping + b.contact_damping,
+                a.friction + b.friction,
+                a.drag + b.drag,
+                a.fracture + b.fracture,
+                a.crushing + b.crushing,
+            );
+        }
+        workgroupBarrier();
+    }
+    let g = wid.x + wid.y * groups.x;
+    if lane == 0u && !stop && g < booking_groups() {
+        let s = shares[0];
+        let values = array<Real, 7>(s.work, s.bond_damping, s.contact_damping, s.friction, s.drag, s.fracture, s.crushing);
+        let at = BOOKED * (1u + g);
+        for (var c = 0u; c < BOOKED; c++) {
+            if add {
+                ledger[at + c] = ledger[at + c] + values[c];
+            } else {
+                ledger[at + c] = values[c];
+            }
+        }
+    }
+}
 
 // Workgroups are laid out in two dimensions when one would pass the device's limit.
 const WORKGROUP: u32 = 64u;
@@ -232,12 +296,18 @@ fn crushing_force(r: Real) -> Real {
 
 // The one contact law (icetank_core::contact::ContactLaw::force, SPEC §2.3, paper eq. 9):
 // F_n = max(0, k_n (δ − δ_p) + c_n δ̇) capped at the crushing force F_y, and the incremental
-// tangential spring rotated into the contact plane and capped at μ F_n.
+// tangential spring rotated into the contact plane and capped at μ F_n; with what its dashpot,
+// its sliding and its crushing took over the step (J) and the elastic energy it holds after it
+// (ContactOutput::damped, slid, crushing and ContactLaw::stored_energy).
 struct ContactResult {
     force: Vec3,
     normal_force: Real,
     spring: Vec3,
     crushed: Real,
+    damped: Real,
+    slid: Real,
+    crushing: Real,
+    stored: Real,
 };
 
 fn contact_law(
@@ -259,26 +329,41 @@ fn contact_law(
     let overlap_rate = -vn;
     let compression = overlap - crushed_before;
     var normal_force = 0.0lf;
+    var elastic = 0.0lf;
     var crushed = crushed_before;
+    var crushing = 0.0lf;
     if compression > 0.0lf {
         let trial = kn * compression;
         if trial > crushing_force {
             crushed = overlap - crushing_force / kn;
             normal_force = crushing_force;
+            elastic = crushing_force;
+            crushing = crushing_force * (crushed - crushed_before);
         } else {
             let damping = 2.0lf * zeta * sqrt(effective * kn);
             normal_force = clamp(trial + damping * overlap_rate, 0.0lf, crushing_force);
+            elastic = trial;
         }
     }
     let vt = relative_velocity - normal * vn;
     let before = project_keep_length(spring_before, normal);
-    var spring = before - vt * (ks * dt);
+    let trial_spring = before - vt * (ks * dt);
+    var spring = trial_spring;
     let cap = friction * normal_force;
     let len2 = dot3(spring, spring);
+    var slid = 0.0lf;
     if len2 > cap * cap && len2 > 0.0lf {
         spring = spring * (cap / sqrt(len2));
+        // The slip's work against the mean of the forces before and after, less the spring
+        // energy gained.
+        let work = -dot3(before + spring, before - trial_spring);
+        let gained = dot3(spring, spring) - dot3(before, before);
+        slid = (work - gained) / (2.0lf * ks);
     }
-    return ContactResult(normal * normal_force + spring, normal_force, spring, crushed);
+    let damped = (normal_force - elastic) * overlap_rate * dt;
+    let held = max(overlap - crushed, 0.0lf);
+    let stored = 0.5lf * kn * held * held + 0.5lf * dot3(spring, spring) / ks;
+    return ContactResult(normal * normal_force + spring, normal_force, spring, crushed, damped, slid, crushing, stored);
 }
 
 // The structures' layout (mesh.wgsl): mesh_topo starts with the structure count and a header

@@ -1,7 +1,8 @@
 // Unbonded sphere–sphere contacts, one pair per invocation (World::sphere_contacts): the
 // overlap of two spheres, the contact law at the midpoint of the overlap, and the force and
 // moment on the pair's first element (SPEC §2.3). The pair's history (tangential spring,
-// crushed depth) stays in its slot of the host-built list.
+// crushed depth) stays in its slot of the host-built list; what its dashpot, sliding and
+// crushing took over the step goes to contact_energy (the first element books it).
 
 @compute @workgroup_size(64)
 fn contacts(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
@@ -25,6 +26,9 @@ fn contacts(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
         }
         for (var c = 0u; c < 6u; c++) {
             contact_out[6u * k + c] = 0.0lf;
+        }
+        for (var c = 0u; c < 3u; c++) {
+            contact_energy[3u * k + c] = 0.0lf;
         }
         return;
     }
@@ -62,4 +66,7 @@ fn contacts(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
     contact_out[6u * k + 3u] = on_first.x;
     contact_out[6u * k + 4u] = on_first.y;
     contact_out[6u * k + 5u] = on_first.z;
+    contact_energy[3u * k] = res.damped;
+    contact_energy[3u * k + 1u] = res.slid;
+    contact_energy[3u * k + 2u] = res.crushing;
 }

@@ -2,19 +2,26 @@
 // load and background damping, the element's bond and contact entries in incidence order, the
 // tank's planes with their tangential springs (SPEC §2.5), then the water (SPEC §2.6:
 // spherical-cap buoyancy, quadratic drag and drag torque). Each element writes only its own
-// slots, so the sum is the same however the invocations are scheduled.
+// slots, so the sum is the same however the invocations are scheduled. Each element also books
+// its share of the step's energy budget (energy.wgsl): the energy of the bonds and contacts of
+// which it is the first element, and for a free element the work of its applied load and what
+// its walls, background damping and water took; a prescribed element books the work it did
+// on the ice through its bonds and contacts.
 
-// The first element of a pair gets (F, M), the second (−F, −M + d × F), d from first to second.
-// (Bonds and contacts read different buffers; WGSL passes no storage pointers to functions, so
-// the two gathers are written out twice.)
+// The first element of a pair gets (F, M), the second (−F, −M + d × F), d from first to second;
+// the first also sums the pair's energy (bonds: damped, released; contacts: damped, slid,
+// crushing). (Bonds and contacts read different buffers; WGSL passes no storage pointers to
+// functions, so the two gathers are written out twice.)
 struct Sum {
     force: Vec3,
     torque: Vec3,
+    energy: Vec3,
 };
 
 fn bond_entries(i: u32) -> Sum {
     var f = ZERO3;
     var t = ZERO3;
+    var energy = ZERO3;
     for (var e = bond_inc_start[i]; e < bond_inc_start[i + 1u]; e++) {
         let entry = bond_inc[e];
         let k = entry >> 1u;
@@ -23,18 +30,24 @@ fn bond_entries(i: u32) -> Sum {
         if (entry & 1u) == 0u {
             f = f + fk;
             t = t + mk;
+            if bond_intact[k] != 0u {
+                energy.x = energy.x + bond_energy[k];
+            } else {
+                energy.y = energy.y + bond_energy[k];
+            }
         } else {
             let d = position(bond_pairs[2u * k + 1u]) - position(bond_pairs[2u * k]);
             f = f - fk;
             t = t + (cross3(d, fk) - mk);
         }
     }
-    return Sum(f, t);
+    return Sum(f, t, energy);
 }
 
 fn contact_entries(i: u32) -> Sum {
     var f = ZERO3;
     var t = ZERO3;
+    var energy = ZERO3;
     for (var e = contact_inc_start[i]; e < contact_inc_start[i + 1u]; e++) {
         let entry = contact_inc[e];
         let k = entry >> 1u;
@@ -43,13 +56,14 @@ fn contact_entries(i: u32) -> Sum {
         if (entry & 1u) == 0u {
             f = f + fk;
             t = t + mk;
+            energy = energy + Vec3(contact_energy[3u * k], contact_energy[3u * k + 1u], contact_energy[3u * k + 2u]);
         } else {
             let d = position(contact_pairs[2u * k + 1u]) - position(contact_pairs[2u * k]);
             f = f - fk;
             t = t + (cross3(d, fk) - mk);
         }
     }
-    return Sum(f, t);
+    return Sum(f, t, energy);
 }
 
 // atan(x) for x in [0, 1]: three half-angle reductions tan(a/2) = t / (1 + √(1 + t²)) bring
@@ -82,11 +96,23 @@ fn acos64(c: Real) -> Real {
 }
 
 @compute @workgroup_size(64)
-fn gather(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+fn gather(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(local_invocation_id) lid: vec3<u32>,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
     let i = item(gid, groups);
-    if halted() || i >= count(params.n_particles) {
-        return;
+    let stop = halted();
+    var share = NO_BOOKING;
+    if !stop && i < count(params.n_particles) {
+        share = gather_element(i);
     }
+    book(share, lid.x, wid, groups, stop, false);
+}
+
+// Element i's sum, stored as its load; returns its booking.
+fn gather_element(i: u32) -> Booking {
     let x = position(i);
     let v = velocity(i);
     let w = spin(i);
@@ -96,10 +122,24 @@ fn gather(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     let applied = Vec3(applied[3u * i], applied[3u * i + 1u], applied[3u * i + 2u]);
     var f = m * g + applied - v * (params.background_damping * m);
     var t = ZERO3;
+    let free = kinds[i] == FREE;
+    let dt = params.dt;
+    // The element's share of the step's energy budget, in the fields of EnergyLedger.
+    var work = 0.0lf;
+    var drag = 0.0lf;
+    if free {
+        work = dot3(applied, v) * dt;
+        drag = params.background_damping * m * dot3(v, v) * dt;
+    }
     let bonded = bond_entries(i);
     let touching = contact_entries(i);
     f = f + (bonded.force + touching.force);
     t = t + (bonded.torque + touching.torque);
+    if kinds[i] == PRESCRIBED {
+        work = work - dot3(bonded.force + touching.force, v) * dt;
+    }
+    var contact_damping = touching.energy.x;
+    var friction = touching.energy.y;
 
     let np = count(params.n_planes);
     for (var p = 0u; p < np; p++) {
@@ -134,6 +174,10 @@ fn gather(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
         plane_springs[s + 2u] = res.spring.z;
         f = f + res.force;
         t = t + cross3(arm, res.force);
+        if free {
+            contact_damping = contact_damping + res.damped;
+            friction = friction + res.slid;
+        }
     }
 
     if params.has_water != 0.0lf {
@@ -154,9 +198,15 @@ fn gather(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
             let drag_v = params.water_drag_v * below * abs(u.z) * u.z;
             let r5 = r * ((r * r) * (r * r));
             let drag_torque = params.water_drag_r * r5 * length3(w) * fraction * w;
-            f = f + (Vec3(drag_h.x, drag_h.y, drag_v) + Vec3(0.0lf, 0.0lf, buoyancy));
+            let water_drag = Vec3(drag_h.x, drag_h.y, drag_v);
+            f = f + (water_drag + Vec3(0.0lf, 0.0lf, buoyancy));
             t = t + drag_torque;
+            if free {
+                drag = drag - (dot3(water_drag, v) + dot3(drag_torque, w)) * dt;
+            }
         }
     }
     store_load(i, f, t);
+    // In the order of the EnergyLedger fields.
+    return Booking(work, bonded.energy.x, contact_damping, friction, drag, bonded.energy.y, touching.energy.z);
 }

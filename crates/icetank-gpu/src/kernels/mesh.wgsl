@@ -10,8 +10,10 @@
 // Layout: common.wgsl (HEADER and its fields).
 
 // Per candidate: force (3), torque on the element (3), moment on the structure (3), normal
-// force, in contact (0 or 1), panel (the deepest triangle).
-const OUTPUT: u32 = 12u;
+// force, in contact (0 or 1), panel (the deepest triangle), the elastic energy the contact
+// holds, what its dashpot, sliding and crushing took over the step, and the work the
+// structure did on the element over the step (F · V_s Δt), J.
+const OUTPUT: u32 = 17u;
 const MAX_FEATURES: u32 = 32u;
 
 const FACE: u32 = 0u;
@@ -287,25 +289,41 @@ fn mesh(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let on_element = cross3(arm, res.force);
     let moment = cross3(c.point, -res.force);
     let o = header(s, H_OUTPUT) + OUTPUT * k;
-    let values = array<Real, 12>(
+    let work = dot3(res.force, structure_velocity) * params.dt;
+    let values = array<Real, 17>(
         res.force.x, res.force.y, res.force.z, on_element.x, on_element.y, on_element.z, moment.x, moment.y, moment.z,
-        res.normal_force, 1.0lf, f64(c.triangle),
+        res.normal_force, 1.0lf, f64(c.triangle), res.stored, res.damped, res.slid, res.crushing, work,
     );
     for (var m = 0u; m < OUTPUT; m++) {
         mesh_dyn[o + m] = values[m];
     }
 }
 
-// Each element adds what every structure puts on it, in structure order.
+// Each element adds what every structure puts on it, in structure order, and a free element
+// books the structures' work and what the contacts took.
 @compute @workgroup_size(64)
-fn mesh_apply(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+fn mesh_apply(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(local_invocation_id) lid: vec3<u32>,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
     let i = item(gid, groups);
-    if halted() || i >= count(params.n_particles) {
-        return;
+    let stop = halted();
+    var share = NO_BOOKING;
+    if !stop && i < count(params.n_particles) {
+        share = apply_structures(i);
     }
+    book(share, lid.x, wid, groups, stop, true);
+}
+
+// What the structures put on element i, added to its load; returns its booking.
+fn apply_structures(i: u32) -> Booking {
+    var share = NO_BOOKING;
     var f = force(i);
     var t = torque(i);
     var touched = false;
+    let free = kinds[i] == FREE;
     for (var s = 0u; s < structures(); s++) {
         let k = candidate_of(s, i);
         if k != NONE {
@@ -314,12 +332,19 @@ fn mesh_apply(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
                 f = f + Vec3(mesh_dyn[o], mesh_dyn[o + 1u], mesh_dyn[o + 2u]);
                 t = t + Vec3(mesh_dyn[o + 3u], mesh_dyn[o + 4u], mesh_dyn[o + 5u]);
                 touched = true;
+                if free {
+                    share.work = share.work + mesh_dyn[o + 16u];
+                    share.contact_damping = share.contact_damping + mesh_dyn[o + 13u];
+                    share.friction = share.friction + mesh_dyn[o + 14u];
+                    share.crushing = share.crushing + mesh_dyn[o + 15u];
+                }
             }
         }
     }
     if touched {
         store_load(i, f, t);
     }
+    return share;
 }
 
 // The structure load −Σ F, Σ M and the contact count over the candidates in contact: each

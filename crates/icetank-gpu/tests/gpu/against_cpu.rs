@@ -74,6 +74,37 @@ fn two_thousand_steps_of_a_busy_sheet_agree_with_the_cpu_to_rounding() {
         on_cpu.plane_springs.iter().zip(&on_gpu.plane_springs).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
     assert!(springs <= 1e-6 * force_scale, "plane springs differ by {springs:.3e} N");
     assert!(on_cpu.plane_springs.iter().any(|s| s.length() > 0.0), "the floor carries friction");
+    ledgers_agree(&on_cpu, &on_gpu, &["work", "bond damping", "contact damping", "friction", "drag"]);
+}
+
+/// The energy budget of a GPU run is the CPU's to rounding: every column of the ledger, the
+/// stored energies, and the residual. `busy` names the columns the run must have booked.
+fn ledgers_agree(on_cpu: &World, on_gpu: &World, busy: &[&str]) {
+    let columns = |w: &World| {
+        let e = w.energy;
+        [
+            ("work", e.work),
+            ("bond damping", e.bond_damping),
+            ("contact damping", e.contact_damping),
+            ("friction", e.friction),
+            ("drag", e.drag),
+            ("fracture", e.fracture),
+            ("crushing", e.crushing),
+        ]
+    };
+    let (a, b) = (columns(on_cpu), columns(on_gpu));
+    let scale = a.iter().map(|c| c.1.abs()).fold(0.0, f64::max);
+    eprintln!("energy ledger, CPU against GPU (J): {a:?} / {b:?}");
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        assert!((x - y).abs() <= 1e-9 * scale, "{name}: {x:e} J on the CPU, {y:e} J on the GPU");
+        if busy.contains(name) {
+            assert!(*x > 0.0, "the run books {name}: {x:e} J");
+        }
+    }
+    let (sa, sb) = (on_cpu.energy_state(), on_gpu.energy_state());
+    for (name, x, y) in [("kinetic", sa.kinetic, sb.kinetic), ("elastic", sa.elastic, sb.elastic)] {
+        assert!((x - y).abs() <= 1e-9 * x.abs().max(scale), "{name}: {x:e} J on the CPU, {y:e} J on the GPU");
+    }
 }
 
 #[test]
@@ -178,6 +209,11 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> u64 {
     assert_eq!(on_cpu.crushed_away(), on_gpu.crushed_away());
     let kinds = |w: &World| w.particles.kinds.clone();
     assert_eq!(kinds(&on_cpu), kinds(&on_gpu));
+    // Where the ice crushes, the bonds go with the elements crushed away, and crushing books
+    // what they held.
+    let mut busy = vec!["work", "bond damping", "contact damping", "friction", "drag"];
+    busy.push(if crushing_strength.is_some() { "crushing" } else { "fracture" });
+    ledgers_agree(&on_cpu, &on_gpu, &busy);
     eprintln!("crushed away: {:?}", on_cpu.crushed_away());
     on_cpu.crushed_away().0
 }
@@ -251,6 +287,7 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
     assert_eq!(a.neighbours.contacts.springs, b.neighbours.contacts.springs);
     assert_eq!(a.neighbours.contacts.outputs, b.neighbours.contacts.outputs);
     assert_eq!(a.structures[0].outputs, b.structures[0].outputs);
+    assert_eq!(a.energy, b.energy, "the energy ledger comes back on sync");
 
     // The same change to both worlds at the same step.
     for w in [&mut a, &mut b] {
