@@ -333,8 +333,13 @@ fn bonds_of(a: &CalibrateArgs, modulus: f64) -> icetank_core::bonds::BondParamet
     }
 }
 
+/// Prints each report of a calibration as one line on stderr, with the seconds since `started`.
+pub(crate) fn progress(started: std::time::Instant) -> impl FnMut(icetank_core::calibration::Report) {
+    move |r| eprintln!("  [{:>6.0} s] {}", started.elapsed().as_secs_f64(), describe(&r))
+}
+
 /// One line of a calibration's progress (stderr), in Pa shown as kPa and MPa.
-pub(crate) fn describe(r: &icetank_core::calibration::Report) -> String {
+fn describe(r: &icetank_core::calibration::Report) -> String {
     use icetank_core::calibration::Report;
     match r {
         Report::Starting { name } => format!("{name} test running (the longest of the tests)"),
@@ -352,7 +357,7 @@ pub(crate) fn describe(r: &icetank_core::calibration::Report) -> String {
 }
 
 fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> {
-    use icetank_core::calibration::{Report, Targets, calibrate_reporting, evaluate};
+    use icetank_core::calibration::{Targets, calibrate_reporting, evaluate};
     let specimen = specimen_of(a, radius, layers);
     // E_p starts from --element-modulus with a modulus target too: the plate test costs about
     // ∝ E_p (its sheet is 6 l_c wide, l_c ∝ E_p^¼, and Δt ∝ 1/√E_p), so a first plate at a
@@ -366,7 +371,7 @@ fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> 
         (it.bonds, it.bending, it.compression, it.plate, 1, true)
     } else {
         let t = Targets { flexural: a.flexural, compressive: a.compressive, modulus: a.modulus };
-        let mut report = |r: Report| eprintln!("  [{:>6.0} s] {}", started.elapsed().as_secs_f64(), describe(&r));
+        let mut report = progress(started);
         let c = calibrate_reporting(start, &specimen, &t, a.tolerance, 8, &mut report)
             .map_err(|e| Failure::Run(e.to_string()))?;
         (c.bonds, c.bending, c.compression, c.plate, c.iterations.len(), c.converged)

@@ -303,10 +303,8 @@ pub fn load(path: &Path, a: &CaseArgs) -> CliResult<(LoadedCase, Built)> {
             "calibrating the ice material at {layers} layers (R = {radius:.4} m): {tests}; the result is cached in {}",
             cache.display()
         );
-        let started = std::time::Instant::now();
-        icetank_io::material::resolve_bonds_reporting(&lc.case, radius, layers, &mut |r| {
-            eprintln!("  [{:>6.0} s] {}", started.elapsed().as_secs_f64(), calibrate::describe(&r))
-        })?;
+        let mut report = calibrate::progress(std::time::Instant::now());
+        icetank_io::material::resolve_bonds_reporting(&lc.case, radius, layers, &mut report)?;
     }
     let mut built = build(&lc, a.force)?;
     if let Some(c) = built.info.calibration.as_mut() {

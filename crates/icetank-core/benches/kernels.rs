@@ -1,6 +1,6 @@
 //! Kernel benchmarks on the standard bonded problem (icetank_core::bench) at 10k and 100k
 //! elements: bond pass and full step with each kernel this processor runs, contact pass,
-//! neighbour rebuild.
+//! per-element gather, neighbour rebuild.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use icetank_core::Phase;
@@ -24,7 +24,9 @@ fn kernels(c: &mut Criterion) {
                 b.iter(|| w.run_phase(Phase::Bonds))
             });
         }
-        for (name, phase) in [("contacts", Phase::Contacts), ("neighbours", Phase::Neighbours)] {
+        for (name, phase) in
+            [("contacts", Phase::Contacts), ("gather", Phase::Gather), ("neighbours", Phase::Neighbours)]
+        {
             let mut w = world.clone();
             group.bench_function(BenchmarkId::new(name, elements), |b| b.iter(|| w.run_phase(phase)));
         }

@@ -161,37 +161,46 @@ const NO_BOOKING: Booking = Booking(0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.
 // workgroup of the per-element passes (energy.wgsl adds them up).
 const BOOKED: u32 = 7u;
 var<workgroup> shares: array<Booking, WORKGROUP>;
+var<workgroup> eighths: array<Booking, 8>;
+
+fn add_booking(a: Booking, b: Booking) -> Booking {
+    return Booking(
+        a.work + b.work,
+        a.bond_damping + b.bond_damping,
+        a.contact_damping + b.contact_damping,
+        a.friction + b.friction,
+        a.drag + b.drag,
+        a.fracture + b.fracture,
+        a.crushing + b.crushing,
+    );
+}
 
 // Workgroups of the per-element passes, each with its partial in the ledger.
 fn booking_groups() -> u32 {
     return (count(params.n_particles) + WORKGROUP - 1u) / WORKGROUP;
 }
 
-// The workgroup's bookings summed in a fixed tree; the sum goes to the workgroup's partial
-// (added to it when `add`, as the structures' pass adds to the gather's). Every invocation
-// calls it, halted or not, so that all reach the barriers.
+// The workgroup's bookings summed in a fixed order: eight invocations each sum a run of eight,
+// then the first sums the eight (two barriers: a software driver pays for each one). The sum
+// goes to the workgroup's partial (added to it when `add`, as the structures' pass adds to
+// the gather's). Every invocation calls it, halted or not, so that all reach the barriers.
 fn book(share: Booking, lane: u32, wid: vec3<u32>, groups: vec3<u32>, stop: bool, add: bool) {
     shares[lane] = share;
     workgroupBarrier();
-    for (var width = WORKGROUP / 2u; width > 0u; width = width / 2u) {
-        if lane < width {
-            let a = shares[lane];
-            let b = shares[lane + width];
-            shares[lane] = Booking(
-                a.work + b.work,
-                a.bond_damping + b.bond_damping,
-                a.contact_damping + b.contact_damping,
-                a.friction + b.friction,
-                a.drag + b.drag,
-                a.fracture + b.fracture,
-                a.crushing + b.crushing,
-            );
+    if lane < 8u {
+        var s = shares[8u * lane];
+        for (var m = 1u; m < 8u; m++) {
+            s = add_booking(s, shares[8u * lane + m]);
         }
-        workgroupBarrier();
+        eighths[lane] = s;
     }
+    workgroupBarrier();
     let g = wid.x + wid.y * groups.x;
     if lane == 0u && !stop && g < booking_groups() {
-        let s = shares[0];
+        var s = eighths[0];
+        for (var m = 1u; m < 8u; m++) {
+            s = add_booking(s, eighths[m]);
+        }
         let values = array<Real, 7>(s.work, s.bond_damping, s.contact_damping, s.friction, s.drag, s.fracture, s.crushing);
         let at = BOOKED * (1u + g);
         for (var c = 0u; c < BOOKED; c++) {

@@ -1,41 +1,42 @@
 // The energy budget (icetank_core::energy::EnergyLedger, SPEC §4 energy.csv): each workgroup
-// of the gather and the structures' pass has summed its elements' bookings of the step in a
-// fixed tree (common.wgsl `book`); here one workgroup sums those partials, each invocation a
-// contiguous run of them, pairs the results in a fixed tree, and adds the step's sum to the
-// run's, as World::step adds its step's ledger. Every invocation reaches the barriers, halted
+// of the gather and the structures' pass has summed its elements' bookings of the step
+// (common.wgsl `book`); here one workgroup sums those partials, each invocation a contiguous
+// run of them, then its first invocation sums the runs in order and adds the step's sum to the
+// run's, as World::step adds its step's ledger. Every invocation reaches the barrier, halted
 // or not.
 
-const REDUCE: u32 = 256u;
-var<workgroup> partial: array<array<Real, 7>, REDUCE>;
+var<workgroup> runs: array<Booking, WORKGROUP>;
 
-@compute @workgroup_size(256)
+fn partial_of(g: u32) -> Booking {
+    let at = BOOKED * (1u + g);
+    return Booking(
+        ledger[at], ledger[at + 1u], ledger[at + 2u], ledger[at + 3u], ledger[at + 4u], ledger[at + 5u], ledger[at + 6u],
+    );
+}
+
+@compute @workgroup_size(64)
 fn ledger_total(@builtin(local_invocation_id) lid: vec3<u32>) {
     let lane = lid.x;
     let stop = halted();
-    var sum = array<Real, 7>(0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.0lf);
+    var sum = NO_BOOKING;
     if !stop {
         let n = booking_groups();
-        let per = (n + REDUCE - 1u) / REDUCE;
+        let per = (n + WORKGROUP - 1u) / WORKGROUP;
         let end = min(n, (lane + 1u) * per);
         for (var g = lane * per; g < end; g++) {
-            for (var c = 0u; c < BOOKED; c++) {
-                sum[c] = sum[c] + ledger[BOOKED * (1u + g) + c];
-            }
+            sum = add_booking(sum, partial_of(g));
         }
     }
-    partial[lane] = sum;
+    runs[lane] = sum;
     workgroupBarrier();
-    for (var width = REDUCE / 2u; width > 0u; width = width / 2u) {
-        if lane < width {
-            for (var c = 0u; c < BOOKED; c++) {
-                partial[lane][c] = partial[lane][c] + partial[lane + width][c];
-            }
-        }
-        workgroupBarrier();
-    }
     if lane == 0u && !stop {
+        var s = runs[0];
+        for (var m = 1u; m < WORKGROUP; m++) {
+            s = add_booking(s, runs[m]);
+        }
+        let total = array<Real, 7>(s.work, s.bond_damping, s.contact_damping, s.friction, s.drag, s.fracture, s.crushing);
         for (var c = 0u; c < BOOKED; c++) {
-            ledger[c] = ledger[c] + partial[0][c];
+            ledger[c] = ledger[c] + total[c];
         }
     }
 }
