@@ -142,9 +142,10 @@ enum Pass {
     MeshLoad,
     CrushWatch,
     LedgerTotal,
+    SetReference,
 }
 
-const PASSES: [(Pass, &str, &str); 12] = [
+const PASSES: [(Pass, &str, &str); 13] = [
     (Pass::KickDrift, "integrate", "kick_drift"),
     (Pass::Watch, "neighbours", "watch"),
     (Pass::Contacts, "contacts", "contacts"),
@@ -157,6 +158,7 @@ const PASSES: [(Pass, &str, &str); 12] = [
     (Pass::MeshLoad, "mesh", "mesh_load"),
     (Pass::CrushWatch, "integrate", "crush_watch"),
     (Pass::LedgerTotal, "energy", "ledger_total"),
+    (Pass::SetReference, "neighbours", "set_reference"),
 ];
 
 fn kernel_source(file: &str) -> String {
@@ -201,6 +203,9 @@ pub struct GpuStepper {
     lazy: bool,
     /// The world's other dynamic parts are older than the device's.
     stale: bool,
+    /// The host rebuilt the lists from the device's positions: the next batch copies them
+    /// into the reference positions first.
+    reference_due: std::cell::Cell<bool>,
     /// Bytes written to and read from the device so far.
     traffic: std::cell::Cell<Traffic>,
 }
@@ -317,6 +322,7 @@ impl GpuStepper {
             resident: None,
             lazy: false,
             stale: false,
+            reference_due: Default::default(),
             traffic: Default::default(),
         })
     }
@@ -401,6 +407,9 @@ impl GpuStepper {
             }
         }
         self.sizes = sizes_of(world);
+        if slots.contains(&Slot::Reference) {
+            self.reference_due.set(false);
+        }
         if slots.contains(&Slot::Failures) {
             self.failure_capacity = capacity;
         }
@@ -491,7 +500,12 @@ impl GpuStepper {
             let with_mesh = z.structures > 0;
             let mut dispatch = |p: Pass| {
                 let items = match p {
-                    Pass::KickDrift | Pass::Watch | Pass::Gather | Pass::Kick | Pass::CrushWatch => z.particles,
+                    Pass::KickDrift
+                    | Pass::Watch
+                    | Pass::Gather
+                    | Pass::Kick
+                    | Pass::CrushWatch
+                    | Pass::SetReference => z.particles,
                     Pass::Contacts => z.contacts,
                     Pass::Bonds => z.bonds,
                     Pass::Mesh => z.candidates,
@@ -525,6 +539,9 @@ impl GpuStepper {
                 Pass::LedgerTotal,
                 Pass::EndOfStep,
             ];
+            if self.reference_due.get() {
+                dispatch(Pass::SetReference);
+            }
             for s in 0..full {
                 if !(resume && s == 0) {
                     dispatch(Pass::KickDrift);
@@ -540,6 +557,7 @@ impl GpuStepper {
             }
         }
         queue.submit([encoder.finish()]);
+        self.reference_due.set(false);
         let loads_len = if motion.is_empty() { 0 } else { motion.len() * motion_stride() * 8 };
         let got = self.read(&[(Slot::Control, std::mem::size_of::<Control>()), (Slot::MeshMotion, loads_len)])?;
         let all: Vec<f64> = bytemuck::pod_collect_to_vec(&got[1]);
@@ -716,13 +734,15 @@ impl Stepper for GpuStepper {
                     self.upload_slots(world, &MESH)?;
                 }
                 // New lists without a reorder: the positions and the contacts' history come
-                // down, the contact list, the reference positions and the candidates go up.
+                // down, the contact list and the candidates go up, and the device takes its
+                // positions as the reference positions.
                 HALT_REBUILD if !world.reorder_due() => {
                     self.download(world, &[Slot::State, Slot::ContactHist, Slot::ContactOut, Slot::MeshDyn])?;
                     world.rebuild_neighbours()?;
                     world.update_candidates();
-                    let slots: Vec<Slot> = CONTACT_LIST.into_iter().chain([Slot::Reference]).chain(MESH).collect();
+                    let slots: Vec<Slot> = CONTACT_LIST.into_iter().chain(MESH).collect();
                     self.upload_slots(world, &slots)?;
+                    self.reference_due.set(true);
                 }
                 HALT_REBUILD => {
                     self.download(world, &DYNAMIC)?;

@@ -14,3 +14,16 @@ fn watch(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
         atomicStore(&ctl.halt, HALT_REBUILD);
     }
 }
+
+// After the host rebuilt the lists from the positions it read back, the reference positions
+// are those positions: copied here instead of sent up again (World::rebuild_neighbours).
+@compute @workgroup_size(64)
+fn set_reference(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = item(gid, groups);
+    if i >= count(params.n_particles) {
+        return;
+    }
+    for (var c = 0u; c < 3u; c++) {
+        reference[3u * i + c] = state[9u * i + c];
+    }
+}

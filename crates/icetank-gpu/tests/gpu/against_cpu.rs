@@ -74,6 +74,7 @@ fn two_thousand_steps_of_a_busy_sheet_agree_with_the_cpu_to_rounding() {
         on_cpu.plane_springs.iter().zip(&on_gpu.plane_springs).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
     assert!(springs <= 1e-6 * force_scale, "plane springs differ by {springs:.3e} N");
     assert!(on_cpu.plane_springs.iter().any(|s| s.length() > 0.0), "the floor carries friction");
+    assert_eq!(on_cpu.neighbours.builds, on_gpu.neighbours.builds, "neighbour builds");
     ledgers_agree(&on_cpu, &on_gpu, &["work", "bond damping", "contact damping", "friction", "drag"]);
 }
 
@@ -196,6 +197,9 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> u64 {
     let worst = loads_cpu.iter().zip(&loads_gpu).map(|(a, b)| (a.force - b.force).length()).fold(0.0, f64::max);
     eprintln!("load sums: largest {scale:.4e} N·steps, largest CPU–GPU difference {worst:.3e}");
     assert_eq!(on_cpu.broken, on_gpu.broken);
+    // The lists are rebuilt at the same steps (166 times without crushing): the reference
+    // positions the device takes after each rebuild are the host's.
+    assert_eq!(on_cpu.neighbours.builds, on_gpu.neighbours.builds, "neighbour builds");
     assert!(worst <= 1e-6 * scale, "load sums differ by {worst:.3e} of {scale:.3e}");
     let moved = on_cpu
         .particles
