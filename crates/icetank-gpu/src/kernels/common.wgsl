@@ -175,6 +175,20 @@ fn add_booking(a: Booking, b: Booking) -> Booking {
     );
 }
 
+// The booking kept in the ledger at `at` (the run's sums at 0, partial g at BOOKED (1 + g)).
+fn load_booking(at: u32) -> Booking {
+    return Booking(
+        ledger[at], ledger[at + 1u], ledger[at + 2u], ledger[at + 3u], ledger[at + 4u], ledger[at + 5u], ledger[at + 6u],
+    );
+}
+
+fn store_booking(at: u32, b: Booking) {
+    let values = array<Real, 7>(b.work, b.bond_damping, b.contact_damping, b.friction, b.drag, b.fracture, b.crushing);
+    for (var c = 0u; c < BOOKED; c++) {
+        ledger[at + c] = values[c];
+    }
+}
+
 // Workgroups of the per-element passes, each with its partial in the ledger.
 fn booking_groups() -> u32 {
     return (count(params.n_particles) + WORKGROUP - 1u) / WORKGROUP;
@@ -201,15 +215,11 @@ fn book(share: Booking, lane: u32, wid: vec3<u32>, groups: vec3<u32>, stop: bool
         for (var m = 1u; m < 8u; m++) {
             s = add_booking(s, eighths[m]);
         }
-        let values = array<Real, 7>(s.work, s.bond_damping, s.contact_damping, s.friction, s.drag, s.fracture, s.crushing);
         let at = BOOKED * (1u + g);
-        for (var c = 0u; c < BOOKED; c++) {
-            if add {
-                ledger[at + c] = ledger[at + c] + values[c];
-            } else {
-                ledger[at + c] = values[c];
-            }
+        if add {
+            s = add_booking(load_booking(at), s);
         }
+        store_booking(at, s);
     }
 }
 

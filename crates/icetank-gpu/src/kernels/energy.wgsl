@@ -7,13 +7,6 @@
 
 var<workgroup> runs: array<Booking, WORKGROUP>;
 
-fn partial_of(g: u32) -> Booking {
-    let at = BOOKED * (1u + g);
-    return Booking(
-        ledger[at], ledger[at + 1u], ledger[at + 2u], ledger[at + 3u], ledger[at + 4u], ledger[at + 5u], ledger[at + 6u],
-    );
-}
-
 @compute @workgroup_size(64)
 fn ledger_total(@builtin(local_invocation_id) lid: vec3<u32>) {
     let lane = lid.x;
@@ -24,7 +17,7 @@ fn ledger_total(@builtin(local_invocation_id) lid: vec3<u32>) {
         let per = (n + WORKGROUP - 1u) / WORKGROUP;
         let end = min(n, (lane + 1u) * per);
         for (var g = lane * per; g < end; g++) {
-            sum = add_booking(sum, partial_of(g));
+            sum = add_booking(sum, load_booking(BOOKED * (1u + g)));
         }
     }
     runs[lane] = sum;
@@ -34,9 +27,6 @@ fn ledger_total(@builtin(local_invocation_id) lid: vec3<u32>) {
         for (var m = 1u; m < WORKGROUP; m++) {
             s = add_booking(s, runs[m]);
         }
-        let total = array<Real, 7>(s.work, s.bond_damping, s.contact_damping, s.friction, s.drag, s.fracture, s.crushing);
-        for (var c = 0u; c < BOOKED; c++) {
-            ledger[c] = ledger[c] + total[c];
-        }
+        store_booking(0u, add_booking(load_booking(0u), s));
     }
 }
