@@ -453,15 +453,15 @@ impl World {
         Ok(())
     }
 
-    /// Rebuilds the contact list now (reordering particles by cell every `reorder_every`
-    /// rebuilds), as the step does once anything has moved half the skin: for a stepper that
-    /// watches the displacement itself ([`crate::stepper`]). A blown-up state is an error.
     /// Whether the next [`World::rebuild_neighbours`] also sorts the particles for locality
     /// (and so renumbers every slot).
     pub fn reorder_due(&self) -> bool {
         self.params.reorder_every > 0 && self.rebuilds_since_reorder.is_multiple_of(self.params.reorder_every)
     }
 
+    /// Rebuilds the contact list now (reordering particles by cell every `reorder_every`
+    /// rebuilds), as the step does once anything has moved half the skin: for a stepper that
+    /// watches the displacement itself ([`crate::stepper`]). A blown-up state is an error.
     pub fn rebuild_neighbours(&mut self) -> Result<(), EngineError> {
         let moved = self.neighbours.max_displacement(&self.particles.positions);
         let r_max = self.particles.radii.iter().cloned().fold(0.0, f64::max);
@@ -475,6 +475,30 @@ impl World {
         }
         self.rebuilds_since_reorder += 1;
         self.neighbours.rebuild(&self.particles, &self.bonds, &self.bond_incidence);
+        for s in &mut self.structures {
+            s.candidates.built_at = None;
+        }
+        Ok(())
+    }
+
+    /// The host's part of a rebuild whose contact list a stepper built on its own device
+    /// ([`crate::stepper`]): counts it as [`World::rebuild_neighbours`] does and invalidates the
+    /// structures' candidates. When the host's positions are the device's (`positions_current`),
+    /// it also makes the rebuild's blow-up check, its grid (which the candidate search uses) and
+    /// its reference positions. A rebuild that is due a reorder is the host's alone.
+    pub fn record_rebuild(&mut self, positions_current: bool) -> Result<(), EngineError> {
+        debug_assert!(!self.reorder_due(), "a reordering rebuild runs on the host");
+        if positions_current {
+            let moved = self.neighbours.max_displacement(&self.particles.positions);
+            let r_max = self.particles.radii.iter().cloned().fold(0.0, f64::max);
+            if self.ready && (!moved.is_finite() || moved >= 10.0 * r_max) {
+                self.check()?;
+            }
+            self.neighbours.rebuild_grid(&self.particles);
+            self.neighbours.reference.clone_from(&self.particles.positions);
+        }
+        self.rebuilds_since_reorder += 1;
+        self.neighbours.builds += 1;
         for s in &mut self.structures {
             s.candidates.built_at = None;
         }

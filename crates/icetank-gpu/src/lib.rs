@@ -11,11 +11,15 @@
 //! pass with failure, the per-element gather of gravity, applied loads, bonds, contacts, the
 //! tank's planes and the water, the second half kick, the Verlet-list trigger, the
 //! sphere–mesh contacts of the structures with their loads, and the crushing of elements.
-//! On the host, only at events: the neighbour-list rebuild (when anything has moved half the
-//! skin), a structure's new triangle candidates (when it has moved half the skin), and the
-//! bookkeeping of a bond failure (its pair joins the contact list) or of an element crushed
-//! away. At each event the recording stops, the state comes back, the host acts with the
-//! CPU engine's own code, and the state goes up again.
+//! On the GPU too, at events: the neighbour-list rebuild when anything has moved half the skin
+//! (a cell sort over the elements' bounds, each element's pairs sorted, the tangential history
+//! carried over, the incidence binned and sorted: the CPU's list, pair for pair), and the
+//! incidence again when failed bonds join the contact list.
+//! On the host, at events: a structure's new triangle candidates (when it has moved half the
+//! skin, and after each rebuild; the positions come down for it), the bookkeeping of a bond
+//! failure, the rebuilds that reorder the elements for locality (every `reorder_every`), and
+//! an element crushed away. The host acts with the CPU engine's own code and what it changed
+//! goes up again.
 //!
 //! The energy budget is booked on the GPU too: each element books its share of the step
 //! (its bonds' and contacts' dashpots, sliding, crushing and fracture, its walls, water and
@@ -23,15 +27,17 @@
 //! which comes back with the rest of the state.
 //!
 //! ## Not yet on the GPU
-//! The neighbour build itself (a cell sort): the host rebuilds the lists at events.
+//! The structures' candidate search and the locality reorder: the host does them at events.
 //!
 //! ## Determinism
 //! No floating-point atomics: every element gathers its own entries in a fixed order, bond
-//! failures are sorted by bond on the host. A run is bit-identical from run to run on one
-//! device; it differs from the CPU at the rounding level (a fused multiply–add the driver may
-//! form, the water's arc cosine).
+//! failures are sorted by bond on the host; the list builder's integer atomics only count and
+//! bin, and what they binned is sorted before it is used. A run is bit-identical from run to
+//! run on one device; it differs from the CPU at the rounding level (a fused multiply–add the
+//! driver may form, the water's arc cosine).
 
 pub mod device;
+mod lists;
 pub mod stepper;
 
 pub use device::{AdapterReport, Gpu, GpuError, adapters};

@@ -4,12 +4,16 @@
 //! Data flow of [`GpuStepper::advance`]: the world goes up whole, unless the device already
 //! holds it (the world it left at the end of the last `advance`); batches of steps are
 //! recorded and submitted, each ending with a read of the small control block (how many
-//! steps ran, why the recording stopped); at an event (lists to rebuild, candidates to find, a
-//! bond failed) what the host needs comes down, the host does what the CPU step would, and
-//! what it changed goes up again; at the end the dynamic state comes down (only the motion
-//! when lazy, the rest on `sync`) and the host runs the step's guards.
+//! steps ran, why the recording stopped); at an event the device rebuilds the contact list
+//! itself (lists.rs) unless the rebuild reorders the elements, and for the rest (candidates to
+//! find, a bond failed, a reorder, an element crushed away) what the host needs comes down, the
+//! host does what the CPU step would, and what it changed goes up again. The world's copy of
+//! the contact list follows the device's at the next download of the contacts' history. At the
+//! end the dynamic state comes down (only the motion when lazy, the rest on `sync`) and the
+//! host runs the step's guards.
 
 use crate::device::Gpu;
+use crate::lists::{Grid, ListBuilder, StepBuffers};
 use bytemuck::{Pod, Zeroable};
 use icetank_core::bonds::{BondBreak, BondOutput, BondState, BreakMode};
 use icetank_core::contact::damping_ratio_for_restitution;
@@ -172,7 +176,7 @@ fn kernel_source(file: &str) -> String {
         "energy" => include_str!("kernels/energy.wgsl"),
         other => unreachable!("no kernel file {other}"),
     };
-    format!("{}\n{}", include_str!("kernels/common.wgsl"), body)
+    format!("{}\n{}\n{}", include_str!("kernels/scalar.wgsl"), include_str!("kernels/common.wgsl"), body)
 }
 
 /// How many items each pass runs over.
@@ -208,6 +212,20 @@ pub struct GpuStepper {
     reference_due: std::cell::Cell<bool>,
     /// Bytes written to and read from the device so far.
     traffic: std::cell::Cell<Traffic>,
+    /// Builds the contact list on the device at a rebuild without a reorder.
+    lists: ListBuilder,
+    /// Whether `lists` binds the step's current buffers.
+    lists_bound: bool,
+    /// Lists the device has built so far.
+    device_builds: u64,
+    /// Whether the host builds every list, as it did before the device could.
+    host_lists: bool,
+    /// The device's contact list (its pairs, its length, its incidence) is newer than the
+    /// world's: the next download of the contacts' history brings the pairs first.
+    list_stale: std::cell::Cell<bool>,
+    /// The device's reference positions are newer than the world's: a full download brings
+    /// them.
+    reference_stale: std::cell::Cell<bool>,
 }
 
 /// What a stepper has moved between host and device, bytes.
@@ -308,6 +326,7 @@ impl GpuStepper {
                 cache: None,
             }));
         }
+        let lists = ListBuilder::new(device, include_str!("kernels/scalar.wgsl"));
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(device_error(format!("a kernel did not build: {e}")));
         }
@@ -324,7 +343,25 @@ impl GpuStepper {
             stale: false,
             reference_due: Default::default(),
             traffic: Default::default(),
+            lists,
+            lists_bound: false,
+            device_builds: 0,
+            host_lists: false,
+            list_stale: Default::default(),
+            reference_stale: Default::default(),
         })
+    }
+
+    /// Contact lists the device has built since the stepper was made (the host builds those
+    /// of the rebuilds that reorder the elements).
+    pub fn device_builds(&self) -> u64 {
+        self.device_builds
+    }
+
+    /// Has the host build every contact list from the device's positions (the whole state
+    /// comes down and goes up at each rebuild), instead of the device: for comparisons.
+    pub fn build_lists_on_host(&mut self, on_host: bool) {
+        self.host_lists = on_host;
     }
 
     /// Bytes moved between host and device since the stepper was made.
@@ -345,7 +382,211 @@ impl GpuStepper {
     /// Device memory the state of `world` takes, bytes.
     pub fn memory_needed(world: &World) -> u64 {
         let data = upload_data(world, failure_capacity(world));
-        data.iter().enumerate().map(|(k, d)| buffer_size(world, slot_of(k), d)).sum()
+        let state: u64 = data.iter().enumerate().map(|(k, d)| buffer_size(world, slot_of(k), d)).sum();
+        state + ListBuilder::scratch_bytes(world.particles.len())
+    }
+
+    fn too_large(&self, slot: Slot, bytes: u64) -> StepperError {
+        device_error(format!(
+            "the {slot:?} buffer needs {:.0} MB, more than the {:.0} MB one buffer may bind on {} (the case is too \
+             large for this device; splitting the state across buffers is not done yet)",
+            bytes as f64 / 1e6,
+            self.gpu.max_buffer as f64 / 1e6,
+            self.gpu.adapter.name
+        ))
+    }
+
+    /// A new buffer for `slot` of `size` bytes; the lists that grow between full uploads
+    /// (contacts, structure candidates) get a quarter more room, so that growing a little does
+    /// not make a new buffer each time.
+    fn new_buffer(&self, k: Slot, size: u64) -> wgpu::Buffer {
+        let room = if CONTACT_LIST.contains(&k) || MESH.contains(&k) { size / 4 / 16 * 16 } else { 0 };
+        self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(&format!("{k:?}")),
+            size: size + room,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// Binds the step's buffers again, after one of them was replaced.
+    fn rebind(&mut self) {
+        let entries: Vec<wgpu::BindGroupEntry> = self
+            .buffers
+            .iter()
+            .enumerate()
+            .map(|(k, b)| wgpu::BindGroupEntry { binding: k as u32, resource: b.as_entire_binding() })
+            .collect();
+        self.bind_group = Some(self.gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("step"),
+            layout: &self.layout,
+            entries: &entries,
+        }));
+        self.lists_bound = false;
+    }
+
+    /// Makes the buffer of `slot` hold at least `bytes`, keeping its first `keep` bytes.
+    fn reserve(&mut self, slot: Slot, bytes: u64, keep: u64) -> Result<(), StepperError> {
+        let bytes = padded_len(bytes as usize).max(16);
+        if self.buffers[slot as usize].size() >= bytes {
+            return Ok(());
+        }
+        if bytes > self.gpu.max_buffer {
+            return Err(self.too_large(slot, bytes));
+        }
+        let buffer = self.new_buffer(slot, bytes);
+        if keep > 0 {
+            let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+            encoder.copy_buffer_to_buffer(&self.buffers[slot as usize], 0, &buffer, 0, keep);
+            self.gpu.queue.submit([encoder.finish()]);
+        }
+        self.buffers[slot as usize] = buffer;
+        self.rebind();
+        Ok(())
+    }
+
+    /// Binds the list builder to the step's current buffers.
+    fn bind_lists(&mut self) {
+        if !self.lists_bound {
+            let b = |k: Slot| &self.buffers[k as usize];
+            let step = StepBuffers {
+                bound: [
+                    b(Slot::State),
+                    b(Slot::Props),
+                    b(Slot::Kinds),
+                    b(Slot::BondPairs),
+                    b(Slot::BondIntact),
+                    b(Slot::BondIncStart),
+                    b(Slot::BondInc),
+                    b(Slot::ContactPairs),
+                    b(Slot::ContactHist),
+                    b(Slot::ContactIncStart),
+                    b(Slot::ContactInc),
+                ],
+                new_pairs: b(Slot::ContactEnergy),
+                new_hist: b(Slot::ContactOut),
+            };
+            self.lists.bind(&self.gpu, self.sizes.particles as usize, step);
+            self.lists_bound = true;
+        }
+    }
+
+    /// Writes the contact count of the step's parameters.
+    fn set_contact_count(&self, contacts: usize) {
+        let at = std::mem::offset_of!(Params, n_contacts) as u64;
+        self.gpu.queue.write_buffer(&self.buffers[Slot::Params as usize], at, bytemuck::bytes_of(&(contacts as f64)));
+        self.count(8, 0);
+    }
+
+    /// New lists without a reorder, built on the device from its positions (lists.rs): the
+    /// host learns only the list's length. With structures the positions come down too, for
+    /// the candidate search on the host's grid.
+    fn rebuild_on_device(&mut self, world: &mut World) -> Result<(), StepperError> {
+        let with_structures = !world.structures.is_empty();
+        if with_structures {
+            self.download(world, &[Slot::State, Slot::MeshDyn])?;
+        }
+        world.record_rebuild(with_structures)?;
+        let n = world.particles.len();
+        let r_max = world.particles.radii.iter().cloned().fold(0.0, f64::max);
+        let skin = world.neighbours.skin;
+        let grid = Grid { elements: n, skin, cell: 2.0 * r_max + skin };
+        let submit = |gpu: &Gpu, encoder: wgpu::CommandEncoder| gpu.queue.submit([encoder.finish()]);
+        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+        self.bind_lists();
+        let lists = &self.lists;
+        lists.set_parameters(&self.gpu, grid, 0);
+        lists.record_counts(&mut encoder, n);
+        submit(&self.gpu, encoder);
+        let (buffer, at) = self.lists.total(n);
+        let got = self.read_ranges(&[(buffer, at, 4)])?;
+        let total = u32::from_le_bytes(got[0][..4].try_into().expect("four bytes")) as u64;
+        // The new list is filled into the contact output and energy, which the next step
+        // writes before it reads them.
+        self.reserve(Slot::ContactOut, 48 * total, 0)?;
+        self.reserve(Slot::ContactEnergy, 24 * total, 0)?;
+        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+        self.bind_lists();
+        self.lists.record_fill(&mut encoder, n);
+        submit(&self.gpu, encoder);
+        for (slot, bytes) in [(Slot::ContactPairs, 8), (Slot::ContactHist, 32), (Slot::ContactInc, 8)] {
+            self.reserve(slot, bytes * total, 0)?;
+        }
+        self.set_contact_count(total as usize);
+        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+        let b = |k: Slot| &self.buffers[k as usize];
+        if total > 0 {
+            encoder.copy_buffer_to_buffer(b(Slot::ContactEnergy), 0, b(Slot::ContactPairs), 0, 8 * total);
+            encoder.copy_buffer_to_buffer(b(Slot::ContactOut), 0, b(Slot::ContactHist), 0, 32 * total);
+            encoder.clear_buffer(b(Slot::ContactOut), 0, Some(48 * total));
+        }
+        self.bind_lists();
+        let lists = &self.lists;
+        lists.set_parameters(&self.gpu, grid, total as usize);
+        lists.record_incidence(&mut encoder, n, total as usize);
+        submit(&self.gpu, encoder);
+        self.sizes.contacts = total as u32;
+        self.device_builds += 1;
+        self.list_stale.set(true);
+        self.reference_due.set(true);
+        self.reference_stale.set(!with_structures);
+        if with_structures {
+            world.update_candidates();
+            self.upload_slots(world, &MESH)?;
+        }
+        Ok(())
+    }
+
+    /// The pairs of failed bonds join the device's contact list at its end, with no history,
+    /// and its incidence is built again (CpuStepper: ContactList::push_broken_bond).
+    fn append_contacts(&mut self, world: &World, pairs: &[(u32, u32)]) -> Result<(), StepperError> {
+        let (old, total) = (self.sizes.contacts as u64, (self.sizes.contacts as usize + pairs.len()) as u64);
+        self.reserve(Slot::ContactPairs, 8 * total, 8 * old)?;
+        self.reserve(Slot::ContactHist, 32 * total, 32 * old)?;
+        self.reserve(Slot::ContactOut, 48 * total, 48 * old)?;
+        self.reserve(Slot::ContactEnergy, 24 * total, 0)?;
+        self.reserve(Slot::ContactInc, 8 * total, 0)?;
+        let new = words(pairs.iter().flat_map(|&(a, b)| [a, b]));
+        self.gpu.queue.write_buffer(&self.buffers[Slot::ContactPairs as usize], 8 * old, &new);
+        self.count(new.len() as u64, 0);
+        self.set_contact_count(total as usize);
+        let n = world.particles.len();
+        let r_max = world.particles.radii.iter().cloned().fold(0.0, f64::max);
+        let skin = world.neighbours.skin;
+        let grid = Grid { elements: n, skin, cell: 2.0 * r_max + skin };
+        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+        let fresh = total - old;
+        encoder.clear_buffer(&self.buffers[Slot::ContactHist as usize], 32 * old, Some(32 * fresh));
+        encoder.clear_buffer(&self.buffers[Slot::ContactOut as usize], 48 * old, Some(48 * fresh));
+        self.bind_lists();
+        let lists = &self.lists;
+        lists.set_parameters(&self.gpu, grid, total as usize);
+        lists.record_incidence(&mut encoder, n, total as usize);
+        self.gpu.queue.submit([encoder.finish()]);
+        self.sizes.contacts = total as u32;
+        self.list_stale.set(true);
+        Ok(())
+    }
+
+    /// The device's contact pairs, when they are newer than the world's: the world's list
+    /// takes their length and pairs (its history and output follow in the same download) and
+    /// builds its incidence, which is the device's.
+    fn refresh_list(&self, world: &mut World) -> Result<(), StepperError> {
+        if !self.list_stale.get() {
+            return Ok(());
+        }
+        let len = self.sizes.contacts as usize;
+        let got = self.read_ranges(&[(&self.buffers[Slot::ContactPairs as usize], 0, 8 * len)])?;
+        let pairs: Vec<u32> = bytemuck::pod_collect_to_vec(&got[0]);
+        let c = &mut world.neighbours.contacts;
+        c.a = pairs.iter().step_by(2).copied().collect();
+        c.b = pairs.iter().skip(1).step_by(2).copied().collect();
+        c.springs.resize(len, Vec3::ZERO);
+        c.crushed.resize(len, 0.0);
+        c.outputs.resize(len, BondOutput::default());
+        c.rebuild_incidence(world.particles.len());
+        self.list_stale.set(false);
+        Ok(())
     }
 
     /// Writes the listed buffers from `world`. A buffer that is too small gets a new, larger
@@ -354,51 +595,27 @@ impl GpuStepper {
         let capacity = failure_capacity(world);
         let data = slot_data(world, slots, capacity);
         let needed: Vec<u64> = slots.iter().zip(&data).map(|(&k, d)| buffer_size(world, k, d)).collect();
-        if let Some((slot, &bytes)) = slots.iter().zip(&needed).find(|(_, b)| **b > self.gpu.max_buffer) {
-            return Err(device_error(format!(
-                "the {slot:?} buffer needs {:.0} MB, more than the {:.0} MB one buffer may bind on {} (the case is too \
-                 large for this device; splitting the state across buffers is not done yet)",
-                bytes as f64 / 1e6,
-                self.gpu.max_buffer as f64 / 1e6,
-                self.gpu.adapter.name
-            )));
+        if let Some((&slot, &bytes)) = slots.iter().zip(&needed).find(|(_, b)| **b > self.gpu.max_buffer) {
+            return Err(self.too_large(slot, bytes));
         }
-        let device = &self.gpu.device;
-        // The lists that grow between full uploads (contacts, structure candidates) get a
-        // quarter more room, so that growing a little does not make a new buffer each time.
-        let new_buffer = |k: Slot, size: u64| {
-            let room = if CONTACT_LIST.contains(&k) || MESH.contains(&k) { size / 4 / 16 * 16 } else { 0 };
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(&format!("{k:?}")),
-                size: size + room,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            })
-        };
+        debug_assert!(
+            !self.list_stale.get() || !slots.contains(&Slot::Params) || slots.contains(&Slot::ContactPairs),
+            "the contact count goes up only with the list it counts"
+        );
         let mut rebind = false;
         if self.buffers.len() != SLOTS {
             assert_eq!(slots.len(), SLOTS, "the first upload writes every buffer");
-            self.buffers = slots.iter().zip(&needed).map(|(&k, &size)| new_buffer(k, size)).collect();
+            self.buffers = slots.iter().zip(&needed).map(|(&k, &size)| self.new_buffer(k, size)).collect();
             rebind = true;
         }
         for (&k, &size) in slots.iter().zip(&needed) {
             if self.buffers[k as usize].size() < size {
-                self.buffers[k as usize] = new_buffer(k, size);
+                self.buffers[k as usize] = self.new_buffer(k, size);
                 rebind = true;
             }
         }
         if rebind {
-            let entries: Vec<wgpu::BindGroupEntry> = self
-                .buffers
-                .iter()
-                .enumerate()
-                .map(|(k, b)| wgpu::BindGroupEntry { binding: k as u32, resource: b.as_entire_binding() })
-                .collect();
-            self.bind_group = Some(device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("step"),
-                layout: &self.layout,
-                entries: &entries,
-            }));
+            self.rebind();
         }
         for (&k, d) in slots.iter().zip(&data) {
             if !d.is_empty() {
@@ -406,9 +623,19 @@ impl GpuStepper {
                 self.count(d.len() as u64, 0);
             }
         }
+        let device_contacts = self.sizes.contacts;
+        if self.sizes.particles as usize != world.particles.len() {
+            self.lists_bound = false;
+        }
         self.sizes = sizes_of(world);
+        if slots.contains(&Slot::ContactPairs) {
+            self.list_stale.set(false);
+        } else if self.list_stale.get() {
+            self.sizes.contacts = device_contacts;
+        }
         if slots.contains(&Slot::Reference) {
             self.reference_due.set(false);
+            self.reference_stale.set(false);
         }
         if slots.contains(&Slot::Failures) {
             self.failure_capacity = capacity;
@@ -424,11 +651,18 @@ impl GpuStepper {
 
     /// Copies the listed buffers back, each as bytes of its live length.
     fn read(&self, slots: &[(Slot, usize)]) -> Result<Vec<Vec<u8>>, StepperError> {
+        let ranges: Vec<(&wgpu::Buffer, u64, usize)> =
+            slots.iter().map(|&(k, len)| (&self.buffers[k as usize], 0, len)).collect();
+        self.read_ranges(&ranges)
+    }
+
+    /// Copies `len` bytes from `offset` of each listed buffer back (a multiple of four bytes).
+    fn read_ranges(&self, ranges: &[(&wgpu::Buffer, u64, usize)]) -> Result<Vec<Vec<u8>>, StepperError> {
         let device = &self.gpu.device;
-        let total: u64 = slots.iter().map(|&(_, len)| padded_len(len)).sum();
+        let total: u64 = ranges.iter().map(|&(_, _, len)| padded_len(len)).sum();
         self.count(0, total);
         if total == 0 {
-            return Ok(slots.iter().map(|_| Vec::new()).collect());
+            return Ok(ranges.iter().map(|_| Vec::new()).collect());
         }
         let staging = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("read back"),
@@ -438,9 +672,9 @@ impl GpuStepper {
         });
         let mut encoder = device.create_command_encoder(&Default::default());
         let mut offset = 0;
-        for &(slot, len) in slots {
+        for &(buffer, from, len) in ranges {
             if len > 0 {
-                encoder.copy_buffer_to_buffer(&self.buffers[slot as usize], 0, &staging, offset, padded_len(len));
+                encoder.copy_buffer_to_buffer(buffer, from, &staging, offset, (len as u64).div_ceil(4) * 4);
             }
             offset += padded_len(len);
         }
@@ -450,7 +684,7 @@ impl GpuStepper {
         let view = staging.slice(..).get_mapped_range().map_err(device_error)?;
         let mut out = Vec::new();
         let mut offset = 0;
-        for &(_, len) in slots {
+        for &(_, _, len) in ranges {
             out.push(view[offset as usize..offset as usize + len].to_vec());
             offset += padded_len(len);
         }
@@ -459,10 +693,24 @@ impl GpuStepper {
 
     /// Brings the listed buffers of the dynamic state ([`DYNAMIC`]) down into `world`.
     fn download(&self, world: &mut World, slots: &[Slot]) -> Result<(), StepperError> {
+        if slots.contains(&Slot::ContactHist) || slots.contains(&Slot::ContactOut) {
+            self.refresh_list(world)?;
+        }
         let lens: Vec<(Slot, usize)> = slots.iter().map(|&k| (k, live_len(world, k))).collect();
         let got = self.read(&lens)?;
         for (&k, bytes) in slots.iter().zip(&got) {
             write_back(world, k, bytes);
+        }
+        Ok(())
+    }
+
+    /// Brings the whole dynamic state down ([`DYNAMIC`]), and the reference positions when the
+    /// device's are newer.
+    fn download_all(&self, world: &mut World) -> Result<(), StepperError> {
+        self.download(world, &DYNAMIC)?;
+        if self.reference_stale.get() {
+            self.download(world, &[Slot::Reference])?;
+            self.reference_stale.set(false);
         }
         Ok(())
     }
@@ -572,8 +820,8 @@ impl GpuStepper {
     }
 
     /// The failures of the step that just ended, in bond order, as the CPU's bond pass logs
-    /// them; their pairs join the contact list.
-    fn take_failures(&self, world: &mut World, count: u32) -> Result<(), StepperError> {
+    /// them; returns their pairs, which join the contact list in that order.
+    fn take_failures(&self, world: &mut World, count: u32) -> Result<Vec<(u32, u32)>, StepperError> {
         let count = count as usize;
         if count > self.failure_capacity {
             return Err(device_error(format!(
@@ -585,6 +833,7 @@ impl GpuStepper {
         let records: Vec<f64> = bytemuck::pod_collect_to_vec(&got[0]);
         let mut records: Vec<&[f64]> = records.chunks(FAILURE_FIELDS).collect();
         records.sort_by_key(|r| r[0] as usize);
+        let mut pairs = Vec::with_capacity(records.len());
         for r in records {
             let k = r[0] as usize;
             let (a, b) = (world.bonds.a[k], world.bonds.b[k]);
@@ -597,7 +846,7 @@ impl GpuStepper {
             world.bonds.intact[k] = false;
             world.bonds.intact_count -= 1;
             world.broken += 1;
-            world.neighbours.contacts.push_broken_bond(a, b);
+            pairs.push((a, b));
             let labels = (world.particles.labels[a as usize], world.particles.labels[b as usize]);
             world.breaks.push(BondBreak {
                 time: r[1],
@@ -608,8 +857,7 @@ impl GpuStepper {
                 shear_stress: r[4],
             });
         }
-        world.neighbours.contacts.rebuild_incidence(world.particles.len());
-        Ok(())
+        Ok(pairs)
     }
 }
 
@@ -736,16 +984,10 @@ impl Stepper for GpuStepper {
                 // New lists without a reorder: the positions and the contacts' history come
                 // down, the contact list and the candidates go up, and the device takes its
                 // positions as the reference positions.
-                HALT_REBUILD if !world.reorder_due() => {
-                    self.download(world, &[Slot::State, Slot::ContactHist, Slot::ContactOut, Slot::MeshDyn])?;
-                    world.rebuild_neighbours()?;
-                    world.update_candidates();
-                    let slots: Vec<Slot> = CONTACT_LIST.into_iter().chain(MESH).collect();
-                    self.upload_slots(world, &slots)?;
-                    self.reference_due.set(true);
-                }
+                HALT_REBUILD if !world.reorder_due() && !self.host_lists => self.rebuild_on_device(world)?,
+                // A reorder renumbers every slot: the host does it, with the whole state.
                 HALT_REBUILD => {
-                    self.download(world, &DYNAMIC)?;
+                    self.download_all(world)?;
                     world.rebuild_neighbours()?;
                     world.update_candidates();
                     self.upload(world)?;
@@ -754,13 +996,15 @@ impl Stepper for GpuStepper {
                 // Bonds failed and crushing is off: their pairs join the contact list, and only
                 // the contact list moves.
                 HALT_EVENT if world.material.crushing_strength.is_none() => {
-                    self.download(world, &[Slot::ContactHist, Slot::ContactOut])?;
-                    self.take_failures(world, control.failures)?;
-                    self.upload_slots(world, &CONTACT_LIST)?;
+                    let pairs = self.take_failures(world, control.failures)?;
+                    self.append_contacts(world, &pairs)?;
                 }
                 HALT_EVENT => {
-                    self.download(world, &DYNAMIC)?;
-                    self.take_failures(world, control.failures)?;
+                    self.download_all(world)?;
+                    let pairs = self.take_failures(world, control.failures)?;
+                    let contacts = &mut world.neighbours.contacts;
+                    pairs.into_iter().for_each(|(a, b)| contacts.push_broken_bond(a, b));
+                    contacts.rebuild_incidence(world.particles.len());
                     world.crush_away();
                     self.upload(world)?;
                     self.stale = false;
@@ -771,7 +1015,7 @@ impl Stepper for GpuStepper {
         if self.lazy {
             self.download(world, &MOTION)?;
         } else {
-            self.download(world, &DYNAMIC)?;
+            self.download_all(world)?;
             self.stale = false;
         }
         for (out, l) in loads_out.iter_mut().zip(&sums) {
@@ -795,7 +1039,7 @@ impl Stepper for GpuStepper {
 
     fn sync(&mut self, world: &mut World) -> Result<(), StepperError> {
         if self.stale && self.resident == Some(stamp(world)) {
-            self.download(world, &DYNAMIC)?;
+            self.download_all(world)?;
             self.stale = false;
         }
         Ok(())
@@ -909,6 +1153,7 @@ fn live_len(world: &World, slot: Slot) -> usize {
             world.structures.iter().map(|s| (MESH_HISTORY + MESH_OUTPUT) * s.candidates.active.len()).sum::<usize>() * f
         }
         Slot::Ledger => 7 * f,
+        Slot::Reference => 3 * n * f,
         other => unreachable!("{other:?} is not written by the steps"),
     }
 }
@@ -1003,6 +1248,9 @@ fn write_back(world: &mut World, slot: Slot, bytes: &[u8]) {
                     }
                 }
             }
+        }
+        Slot::Reference => {
+            world.neighbours.reference = (0..p.len()).map(|i| vec3(&v, 3 * i)).collect();
         }
         Slot::Ledger => {
             world.energy = EnergyLedger {

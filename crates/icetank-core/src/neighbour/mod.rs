@@ -204,8 +204,7 @@ impl Neighbours {
     /// pair's stable labels, so contact history survives rebuilds and reordering.
     pub fn rebuild(&mut self, particles: &Particles, bonds: &Bonds, bond_incidence: &Incidence) {
         let n = particles.len();
-        let r_max = particles.radii.iter().cloned().fold(0.0, f64::max);
-        self.grid = CellGrid::build(&particles.positions, 2.0 * r_max + self.skin);
+        self.rebuild_grid(particles);
 
         // The list refers to the current slots (a reordering translates it first), so the
         // labels of its slots identify each pair across the rebuild.
@@ -287,6 +286,12 @@ impl Neighbours {
         c.rebuild_incidence(n);
         self.reference.clone_from(&particles.positions);
         self.builds += 1;
+    }
+
+    /// The grid of a rebuild, over the current positions, with cells of 2 r_max + skin.
+    pub fn rebuild_grid(&mut self, particles: &Particles) {
+        let r_max = particles.radii.iter().cloned().fold(0.0, f64::max);
+        self.grid = CellGrid::build(&particles.positions, 2.0 * r_max + self.skin);
     }
 
     /// Translates the list to a new particle order (`new_slot[old]`) before a rebuild.

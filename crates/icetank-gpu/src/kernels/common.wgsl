@@ -1,11 +1,5 @@
-// Prepended to every kernel of the GPU stepper. The scalar type is chosen here and only here
-// (icetank_core::math::Real on the host).
-alias Real = f64;
-alias Vec3 = vec3<f64>;
-
-const PI: Real = 3.141592653589793lf;
-const ZERO3: Vec3 = vec3<f64>(0.0lf, 0.0lf, 0.0lf);
-
+// Prepended to every kernel of the step (after scalar.wgsl): its buffers, constants and the
+// laws several passes share.
 // ParticleKind, in the order of icetank_core::particles::ParticleKind.
 const FREE: u32 = 0u;
 const CLAMPED: u32 = 1u;
@@ -13,7 +7,7 @@ const PRESCRIBED: u32 = 2u;
 const CRUSHED: u32 = 3u;
 
 // Why the stepper stopped recording (Control.halt).
-const HALT_REBUILD: u32 = 1u; // something moved half the skin: the host rebuilds the lists
+const HALT_REBUILD: u32 = 1u; // something moved half the skin: the lists are rebuilt
 const HALT_EVENT: u32 = 2u; // a bond failed (its pair joins the contact list) or an element is crushed away
 
 // Every constant of the step, written by the host once per batch. Counts are stored as Real so
@@ -70,20 +64,6 @@ struct Control {
 
 fn count(x: Real) -> u32 {
     return u32(x);
-}
-
-// The products in the order glam evaluates them on the host, so that both backends round the
-// same way (only a fused multiply–add the driver may form differs).
-fn dot3(a: Vec3, b: Vec3) -> Real {
-    return a.x * b.x + a.y * b.y + a.z * b.z;
-}
-
-fn cross3(a: Vec3, b: Vec3) -> Vec3 {
-    return Vec3(a.y * b.z - b.y * a.z, a.z * b.x - b.z * a.x, a.x * b.y - b.x * a.y);
-}
-
-fn length3(a: Vec3) -> Real {
-    return sqrt(dot3(a, a));
 }
 
 // icetank_core::math::project_keep_length: a stored tangential vector rotated into the plane
@@ -221,13 +201,6 @@ fn book(share: Booking, lane: u32, wid: vec3<u32>, groups: vec3<u32>, stop: bool
         }
         store_booking(at, s);
     }
-}
-
-// Workgroups are laid out in two dimensions when one would pass the device's limit.
-const WORKGROUP: u32 = 64u;
-
-fn item(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
-    return gid.x + gid.y * groups.x * WORKGROUP;
 }
 
 fn halted() -> bool {

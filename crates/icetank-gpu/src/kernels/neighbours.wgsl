@@ -1,6 +1,6 @@
 // The Verlet-list trigger (World::update_neighbours): once any element has moved half the
 // skin since the lists were built, or its position is no longer finite, the recording stops
-// after the drift and the host rebuilds the lists.
+// after the drift and the lists are rebuilt (lists.wgsl; on the host when it reorders).
 
 @compute @workgroup_size(64)
 fn watch(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
@@ -15,8 +15,8 @@ fn watch(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     }
 }
 
-// After the host rebuilt the lists from the positions it read back, the reference positions
-// are those positions: copied here instead of sent up again (World::rebuild_neighbours).
+// After a rebuild without a reorder, the reference positions are the positions the lists were
+// built from: copied here (World::rebuild_neighbours).
 @compute @workgroup_size(64)
 fn set_reference(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let i = item(gid, groups);

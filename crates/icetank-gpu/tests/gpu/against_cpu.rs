@@ -4,7 +4,7 @@ use crate::harness;
 
 use icetank_core::bonds::BondParameters;
 use icetank_core::lattice::{add_bonded_sites, hcp_cells};
-use icetank_core::particles::ParticleKind;
+use icetank_core::particles::{ParticleKind, ParticleSpec};
 use icetank_core::stepper::{CpuStepper, LoadSums, Stepper};
 use icetank_core::water::Water;
 use icetank_core::{ContactMaterial, Plane, Vec3, World, WorldParameters};
@@ -75,7 +75,31 @@ fn two_thousand_steps_of_a_busy_sheet_agree_with_the_cpu_to_rounding() {
     assert!(springs <= 1e-6 * force_scale, "plane springs differ by {springs:.3e} N");
     assert!(on_cpu.plane_springs.iter().any(|s| s.length() > 0.0), "the floor carries friction");
     assert_eq!(on_cpu.neighbours.builds, on_gpu.neighbours.builds, "neighbour builds");
+    // The bonded sheet has no contacts and builds its lists once; they are checked all the same.
+    lists_agree(&on_cpu, &on_gpu, force_scale, false);
     ledgers_agree(&on_cpu, &on_gpu, &["work", "bond damping", "contact damping", "friction", "drag"]);
+}
+
+/// The contact lists are the same on both backends, pair for pair in the same order, with the
+/// same incidence, the tangential history within rounding of `force_scale`, and the same
+/// reference positions to rounding: the device's builds are the host's.
+fn lists_agree(on_cpu: &World, on_gpu: &World, force_scale: f64, busy: bool) {
+    let (a, b) = (&on_cpu.neighbours, &on_gpu.neighbours);
+    assert_eq!(a.contacts.a, b.contacts.a, "first elements of the pairs");
+    assert_eq!(a.contacts.b, b.contacts.b, "second elements of the pairs");
+    assert_eq!(a.contacts.incidence.start, b.contacts.incidence.start);
+    assert_eq!(a.contacts.incidence.entries, b.contacts.incidence.entries);
+    let carried = a.contacts.springs.iter().filter(|s| s.length() > 0.0).count();
+    assert!(!busy || carried > 0, "some pairs carry a tangential spring");
+    for k in 0..a.contacts.len() {
+        let (x, y) = (a.contacts.springs[k], b.contacts.springs[k]);
+        assert!((x - y).length() <= 1e-6 * force_scale, "spring of pair {k}: {x} on the CPU, {y} on the GPU");
+        assert!((a.contacts.crushed[k] - b.contacts.crushed[k]).abs() <= 1e-12, "crushed depth of pair {k}");
+    }
+    assert_eq!(a.reference.len(), b.reference.len());
+    let off = a.reference.iter().zip(&b.reference).map(|(p, q)| p.distance(*q)).fold(0.0, f64::max);
+    assert!(off <= 1e-9, "reference positions differ by {off:.3e} m");
+    eprintln!("contact lists agree: {} pairs, {carried} with a tangential spring", a.contacts.len());
 }
 
 /// The energy budget of a GPU run is the CPU's to rounding: every column of the ledger, the
@@ -200,6 +224,13 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> u64 {
     // The lists are rebuilt at the same steps (166 times without crushing): the reference
     // positions the device takes after each rebuild are the host's.
     assert_eq!(on_cpu.neighbours.builds, on_gpu.neighbours.builds, "neighbour builds");
+    eprintln!("{} of the {} lists built on the device", gpu.device_builds(), on_gpu.neighbours.builds);
+    // Crushing reloads the whole state at each element crushed away, and this run's lists
+    // are built once; the breaking run rebuilds them on the device.
+    assert!(crushing_strength.is_some() || gpu.device_builds() > 0, "the device built lists");
+    gpu.sync(&mut on_gpu).unwrap();
+    let force_scale = on_cpu.particles.forces.iter().map(|f| f.length()).fold(0.0, f64::max);
+    lists_agree(&on_cpu, &on_gpu, force_scale, crushing_strength.is_none());
     assert!(worst <= 1e-6 * scale, "load sums differ by {worst:.3e} of {scale:.3e}");
     let moved = on_cpu
         .particles
@@ -304,4 +335,94 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
     lazy.advance(&mut a, 200, &mut []).unwrap();
     fresh.advance(&mut b, 200, &mut []).unwrap();
     assert_eq!(a.particles.positions, b.particles.positions, "after reload the change is taken up");
+}
+
+/// Loose spheres of three sizes, thrown into a box with friction: no bonds, many contacts
+/// that slide and stick, and lists rebuilt every few dozen steps (a reorder every twentieth).
+fn loose_heap() -> World {
+    let bonds = BondParameters {
+        modulus: 7.5e6,
+        poisson: 0.3,
+        normal_strength: 1e9,
+        shear_strength: 1e9,
+        friction: 0.3,
+        radius_multiplier: 1.0,
+        damping_ratio: 0.0,
+    };
+    let material =
+        ContactMaterial { modulus: 7.5e6, poisson: 0.3, friction: 0.4, restitution: 0.3, crushing_strength: None };
+    let r = 0.005;
+    let params = WorldParameters { dt: 1e-5, skin: 0.1 * r, ..Default::default() };
+    let mut w = World::new(params, bonds, material);
+    let mut k = 0;
+    for x in 0..10 {
+        for y in 0..10 {
+            for z in 0..6 {
+                let radius = r * [0.8, 1.0, 1.15][k % 3];
+                let at = Vec3::new(x as f64, y as f64, z as f64) * (2.4 * r);
+                let volume = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+                let spec =
+                    ParticleSpec { position: at, radius, volume, density: 920.0, kind: ParticleKind::Free, floe: 0 };
+                let i = w.particles.push(spec);
+                let s = (k as f64 * 1.3).sin();
+                w.particles.velocities[i] = Vec3::new(0.3 * s, -0.25 * (k as f64 * 0.7).cos(), -0.2);
+                k += 1;
+            }
+        }
+    }
+    let far = 23.0 * r;
+    for (point, normal) in [
+        (Vec3::new(0.0, 0.0, -1.2 * r), Vec3::Z),
+        (Vec3::new(-1.2 * r, 0.0, 0.0), Vec3::X),
+        (Vec3::new(far, 0.0, 0.0), -Vec3::X),
+        (Vec3::new(0.0, -1.2 * r, 0.0), Vec3::Y),
+        (Vec3::new(0.0, far, 0.0), -Vec3::Y),
+    ] {
+        w.planes.push(Plane { point, normal, friction: 0.4 });
+    }
+    w
+}
+
+/// Over 1,500 steps the device's lists are the CPU's, pair for pair; over 5,000 a GPU run
+/// whose lists the device builds is bit for bit one whose lists the host builds (by then the
+/// flow has amplified the backends' rounding differences to about a micrometre).
+#[test]
+fn the_device_builds_the_cpus_contact_lists_for_a_loose_heap() {
+    let Some(mut gpu) = harness::gpu() else { return };
+    let (mut on_cpu, mut on_gpu) = (loose_heap(), loose_heap());
+    harness::run(&mut CpuStepper, &mut on_cpu, 1500, 100);
+    harness::run(&mut gpu, &mut on_gpu, 1500, 100);
+    let moved = on_cpu
+        .particles
+        .positions
+        .iter()
+        .zip(&on_gpu.particles.positions)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f64::max);
+    eprintln!(
+        "loose heap, {} elements: {} lists ({} on the device), {} contacts, positions within {moved:.3e} m",
+        on_cpu.particles.len(),
+        on_cpu.neighbours.builds,
+        gpu.device_builds(),
+        on_cpu.neighbours.contacts.len()
+    );
+    assert_eq!(on_cpu.neighbours.builds, on_gpu.neighbours.builds, "neighbour builds");
+    assert!(gpu.device_builds() >= 10, "the device built most lists: {}", gpu.device_builds());
+    assert!(moved <= 1e-9, "positions differ by {moved:.3e} m");
+    let force_scale = on_cpu.particles.forces.iter().map(|f| f.length()).fold(0.0, f64::max);
+    lists_agree(&on_cpu, &on_gpu, force_scale, true);
+    ledgers_agree(&on_cpu, &on_gpu, &["contact damping", "friction"]);
+
+    let Some(mut host_built) = harness::gpu() else { return };
+    host_built.build_lists_on_host(true);
+    let mut by_host = on_gpu.clone();
+    harness::run(&mut gpu, &mut on_gpu, 3500, 100);
+    harness::run(&mut host_built, &mut by_host, 3500, 100);
+    assert_eq!(host_built.device_builds(), 0);
+    assert!(on_gpu.neighbours.builds > 80, "{} lists", on_gpu.neighbours.builds);
+    assert_eq!(on_gpu.particles.positions, by_host.particles.positions, "device-built against host-built lists");
+    assert_eq!(on_gpu.particles.angular_velocities, by_host.particles.angular_velocities);
+    assert_eq!(on_gpu.neighbours.contacts.a, by_host.neighbours.contacts.a);
+    assert_eq!(on_gpu.neighbours.contacts.springs, by_host.neighbours.contacts.springs);
+    assert_eq!(on_gpu.energy, by_host.energy);
 }
