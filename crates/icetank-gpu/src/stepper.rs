@@ -478,15 +478,12 @@ impl GpuStepper {
         self.count(8, 0);
     }
 
-    /// New lists without a reorder, built on the device from its positions (lists.rs): the
-    /// host learns only the list's length. With structures the positions come down too, for
-    /// the candidate search on the host's grid.
+    /// New lists without a reorder, built on the device from its positions (lists.rs), which
+    /// become the reference positions: the host learns only the list's length. With structures
+    /// the reference positions come down (24 bytes an element), for the candidate search on
+    /// the host's grid.
     fn rebuild_on_device(&mut self, world: &mut World) -> Result<(), StepperError> {
         let with_structures = !world.structures.is_empty();
-        if with_structures {
-            self.download(world, &[Slot::State, Slot::MeshDyn])?;
-        }
-        world.record_rebuild(with_structures)?;
         let n = world.particles.len();
         let r_max = world.particles.radii.iter().cloned().fold(0.0, f64::max);
         let skin = world.neighbours.skin;
@@ -524,16 +521,31 @@ impl GpuStepper {
         let lists = &self.lists;
         lists.set_parameters(&self.gpu, grid, total as usize);
         lists.record_incidence(&mut encoder, n, total as usize);
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_bind_group(0, self.bind_group.as_ref(), &[]);
+            pass.set_pipeline(&self.pipelines[Pass::SetReference as usize]);
+            let (x, y) = groups_of(n as u32);
+            pass.dispatch_workgroups(x, y, 1);
+        }
         submit(&self.gpu, encoder);
         self.sizes.contacts = total as u32;
         self.device_builds += 1;
         self.list_stale.set(true);
-        self.reference_due.set(true);
-        self.reference_stale.set(!with_structures);
+        self.reference_due.set(false);
         if with_structures {
+            // Only the positions come down: the rest of the host's state is older, as it is
+            // between any two downloads of a lazy run.
+            let before = std::mem::take(&mut world.neighbours.reference);
+            self.download(world, &[Slot::Reference, Slot::MeshDyn])?;
+            world.particles.positions = std::mem::replace(&mut world.neighbours.reference, before);
+            world.record_rebuild(true)?;
             world.update_candidates();
             self.upload_slots(world, &MESH)?;
+        } else {
+            world.record_rebuild(false)?;
         }
+        self.reference_stale.set(!with_structures);
         Ok(())
     }
 
@@ -769,9 +781,8 @@ impl GpuStepper {
                     Pass::EndOfStep | Pass::LedgerTotal => pass.dispatch_workgroups(1, 1, 1),
                     Pass::MeshLoad => pass.dispatch_workgroups(items, 1, 1),
                     _ => {
-                        let groups = items.div_ceil(WORKGROUP);
-                        let x = groups.min(MAX_GROUPS);
-                        pass.dispatch_workgroups(x, groups.div_ceil(x), 1);
+                        let (x, y) = groups_of(items);
+                        pass.dispatch_workgroups(x, y, 1);
                     }
                 }
             };
@@ -1048,6 +1059,13 @@ impl Stepper for GpuStepper {
     fn reload(&mut self) {
         self.resident = None;
     }
+}
+
+/// The workgroups of a per-item pass, in two dimensions past the per-dimension limit.
+fn groups_of(items: u32) -> (u32, u32) {
+    let groups = items.div_ceil(WORKGROUP);
+    let x = groups.min(MAX_GROUPS);
+    (x, groups.div_ceil(x))
 }
 
 /// Failure records the log holds per step: a step that breaks more bonds than this is a
