@@ -11,14 +11,20 @@ warmup=${2:-500}
 [ -x "$bin" ] || { echo "no binary at $bin: build it (cargo build --release) or set ICETANK_BIN" >&2; exit 2; }
 "$bin" --version
 field() { python3 -c "import json,sys; d=json.load(sys.stdin); print(d$1)"; }
-printf '%-28s %12s %16s %14s %10s\n' problem elements particle-steps/s device-B/elem wall-s
+# Per element: device memory, and the bytes that crossed between host and device per step
+# (up, down) over the timed steps; list builds are all of them, on the device or the host.
+printf '%-28s %12s %16s %14s %9s %9s %7s %10s\n' problem elements particle-steps/s device-B/elem \
+  up-B/el down-B/el builds wall-s
 for n in 50000 200000 530000 2000000; do
   out=$("$bin" bench --backend gpu --particles "$n" --steps "$steps" --warmup "$warmup" --json)
-  elements=$(echo "$out" | field "['n_particles']")
-  printf '%-28s %12s %16.4e %14.0f %10.2f\n' "standard ($steps steps)" "$elements" \
-    "$(echo "$out" | field "['particle_steps_per_s']")" \
-    "$(echo "$out" | python3 -c "import json,sys; d=json.load(sys.stdin); print(d['device_memory_bytes']/d['n_particles'])")" \
-    "$(echo "$out" | field "['wall_s']")"
+  echo "$out" | python3 -c "
+import json, sys
+d = json.load(sys.stdin)
+n = d['n_particles']
+print(f\"{'standard ($steps steps)':<28} {n:>12} {d['particle_steps_per_s']:>16.4e} \"
+      f\"{d['device_memory_bytes'] / n:>14.0f} {d['uploaded_bytes_per_step'] / n:>9.3f} \"
+      f\"{d['downloaded_bytes_per_step'] / n:>9.3f} {d['list_builds']:>7} {d['wall_s']:>10.2f}\")
+"
 done
 device=$(echo "$out" | field "['device']")
 dir=$(mktemp -d)/paper-202
@@ -30,6 +36,6 @@ python3 - "$elements" "$start" "$end" <<'PY'
 import sys
 n, start, end = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
 wall = end - start
-print(f"{'#202 paper, 10,000 steps':<28} {n:>12} {n * 10000 / wall:>16.4e} {'':>14} {wall:>10.2f}")
+print(f"{'#202 paper, 10,000 steps':<28} {n:>12} {n * 10000 / wall:>16.4e} {'':>14} {'':>9} {'':>9} {'':>7} {wall:>10.2f}")
 PY
 echo "device: $device"

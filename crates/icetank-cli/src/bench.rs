@@ -60,21 +60,29 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
     // includes what each chunk reads back (the motion, for the guards).
     let chunk = w.params.guard_every.max(1);
     stepper.set_lazy(true);
-    let mut advance = |w: &mut icetank_core::World, steps: u64| -> CliResult<()> {
-        let mut done = 0;
-        while done < steps {
-            let n = chunk.min(steps - done);
-            stepper.advance(w, n, &mut loads).map_err(fail)?;
-            done += n;
-        }
-        Ok(())
-    };
-    advance(&mut w, a.warmup)?;
+    let mut advance =
+        |stepper: &mut dyn icetank_core::stepper::Stepper, w: &mut icetank_core::World, steps: u64| -> CliResult<()> {
+            let mut done = 0;
+            while done < steps {
+                let n = chunk.min(steps - done);
+                stepper.advance(w, n, &mut loads).map_err(fail)?;
+                done += n;
+            }
+            Ok(())
+        };
+    advance(stepper.as_mut(), &mut w, a.warmup)?;
     let broken_warm = w.broken;
     w.timings = Default::default();
+    let (moved_before, builds_before) = (stepper.transferred(), w.neighbours.builds);
     let t = Instant::now();
-    advance(&mut w, a.steps)?;
+    advance(stepper.as_mut(), &mut w, a.steps)?;
     let wall = t.elapsed().as_secs_f64();
+    // What crossed between host and device per timed step, (up, down), bytes.
+    let per_step = stepper.transferred().zip(moved_before).map(|(after, before)| {
+        let steps = a.steps.max(1) as f64;
+        ((after.0 - before.0) as f64 / steps, (after.1 - before.1) as f64 / steps)
+    });
+    let list_builds = w.neighbours.builds - builds_before;
     stepper.sync(&mut w).map_err(fail)?;
     let rate = n as f64 * a.steps as f64 / wall;
     let rss = status_bytes("VmHWM:");
@@ -113,6 +121,9 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
             "peak_rss_per_element": rss as f64 / n as f64,
             "broken_bonds_after_warmup": broken_warm,
             "broken_bonds": w.broken,
+            "list_builds": list_builds,
+            "uploaded_bytes_per_step": per_step.map(|p| p.0),
+            "downloaded_bytes_per_step": per_step.map(|p| p.1),
             "ns_per_bond_step": tm.bonds.as_secs_f64() * 1e9 / (a.steps as f64 * w.bonds.len() as f64),
             "phases": ph,
         });
@@ -128,7 +139,10 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
         }
     );
     println!("{} steps after {} warm-up steps in {wall:.2} s: {rate:.4e} particle-steps/s", a.steps, a.warmup);
-    println!("broken bonds: {broken_warm} after warm-up, {} at the end", w.broken);
+    println!("broken bonds: {broken_warm} after warm-up, {} at the end; {list_builds} list builds", w.broken);
+    if let Some((up, down)) = per_step {
+        println!("host ↔ device per step: {up:.0} bytes up, {down:.0} bytes down");
+    }
     println!(
         "peak memory {:.1} MB: {:.0} bytes per element above the {:.1} MB of the bare process ({:.0} B/element in all)",
         rss as f64 / 1e6,

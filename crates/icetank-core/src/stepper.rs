@@ -62,6 +62,12 @@ pub trait Stepper {
     /// state on its device then takes it up again). Needed only for a change at the same step:
     /// a world at another step or time, or with other counts, is taken up anyway.
     fn reload(&mut self) {}
+
+    /// Bytes moved between the host and the stepper's device so far, (up, down); `None` for
+    /// a stepper whose state is the host's.
+    fn transferred(&self) -> Option<(u64, u64)> {
+        None
+    }
 }
 
 /// The reference stepper: [`World::step`] on the CPU's threads.

@@ -741,15 +741,12 @@ impl GpuStepper {
         let queue = &self.gpu.queue;
         queue.write_buffer(&self.buffers[Slot::Control as usize], 0, bytemuck::bytes_of(&Control::default()));
         self.count(std::mem::size_of::<Control>() as u64, 0);
-        let mut kinematics = Vec::new();
-        for (m, sum) in motion.iter().zip(sums) {
-            kinematics.extend_from_slice(sum);
-            kinematics.extend_from_slice(&[0.0; 7]);
-            kinematics.extend_from_slice(m);
-            kinematics.resize(kinematics.len().div_ceil(motion_stride()) * motion_stride(), 0.0);
-        }
-        if !kinematics.is_empty() {
-            queue.write_buffer(&self.buffers[Slot::MeshMotion as usize], 0, bytemuck::cast_slice(&kinematics));
+        // Each structure's sums and the motion of the steps this batch records, at its stride;
+        // the rest of its stride is left as it was.
+        for (s, (m, sum)) in motion.iter().zip(sums).enumerate() {
+            let kinematics: Vec<f64> = sum.iter().copied().chain([0.0; 7]).chain(m.iter().copied()).collect();
+            let at = (s * motion_stride() * 8) as u64;
+            queue.write_buffer(&self.buffers[Slot::MeshMotion as usize], at, bytemuck::cast_slice(&kinematics));
             self.count(8 * kinematics.len() as u64, 0);
         }
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
@@ -817,13 +814,16 @@ impl GpuStepper {
         }
         queue.submit([encoder.finish()]);
         self.reference_due.set(false);
-        let loads_len = if motion.is_empty() { 0 } else { motion.len() * motion_stride() * 8 };
-        let got = self.read(&[(Slot::Control, std::mem::size_of::<Control>()), (Slot::MeshMotion, loads_len)])?;
-        let all: Vec<f64> = bytemuck::pod_collect_to_vec(&got[1]);
-        let loads = (0..motion.len())
-            .map(|s| {
+        // The control block, and of each structure only its two loads (14 floats).
+        let kinematics = &self.buffers[Slot::MeshMotion as usize];
+        let mut ranges = vec![(&self.buffers[Slot::Control as usize], 0, std::mem::size_of::<Control>())];
+        ranges.extend((0..motion.len()).map(|s| (kinematics, (s * motion_stride() * 8) as u64, 14 * 8)));
+        let got = self.read_ranges(&ranges)?;
+        let loads = got[1..]
+            .iter()
+            .map(|bytes| {
                 let mut l = [0.0; 14];
-                l.copy_from_slice(&all[s * motion_stride()..s * motion_stride() + 14]);
+                l.copy_from_slice(&bytemuck::pod_collect_to_vec::<u8, f64>(bytes));
                 l
             })
             .collect();
@@ -1058,6 +1058,11 @@ impl Stepper for GpuStepper {
 
     fn reload(&mut self) {
         self.resident = None;
+    }
+
+    fn transferred(&self) -> Option<(u64, u64)> {
+        let t = self.traffic.get();
+        Some((t.uploaded, t.downloaded))
     }
 }
 
