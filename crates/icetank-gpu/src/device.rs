@@ -134,3 +134,33 @@ impl Gpu {
         Ok(Gpu { device, queue, adapter: report(adapter), max_buffer })
     }
 }
+
+/// Workgroup size of every per-item kernel (WORKGROUP in scalar.wgsl).
+pub(crate) const WORKGROUP: u32 = 64;
+/// Largest workgroup count per dimension the WebGPU limits guarantee.
+const MAX_GROUPS: u32 = 65_535;
+
+/// The workgroups of a dispatch over `items`, `per_group` to a workgroup, laid out in two
+/// dimensions past the per-dimension limit (`item` in scalar.wgsl undoes it).
+pub(crate) fn groups(items: u64, per_group: u64) -> (u32, u32) {
+    let g = items.div_ceil(per_group).max(1) as u32;
+    let x = g.min(MAX_GROUPS);
+    (x, g.div_ceil(x))
+}
+
+/// A bind group layout of `bindings` read–write storage buffers, numbered from 0.
+pub(crate) fn storage_layout(device: &wgpu::Device, bindings: u32, label: &str) -> wgpu::BindGroupLayout {
+    let entries: Vec<wgpu::BindGroupLayoutEntry> = (0..bindings)
+        .map(|binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: false },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        })
+        .collect();
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries: &entries })
+}

@@ -4,14 +4,10 @@
 //! when failed bonds join the list. The builder owns its scratch buffers; the list itself lives
 //! in the step's buffers, which it binds beside them.
 
-use crate::device::Gpu;
+use crate::device::{Gpu, WORKGROUP, groups, storage_layout};
 
-/// Workgroup size of the per-item kernels (WORKGROUP in scalar.wgsl).
-const WORKGROUP: u32 = 64;
 /// Counts each workgroup of the scan takes (SCAN_BLOCK in scan.wgsl).
 const SCAN_BLOCK: u64 = 1024;
-/// Largest workgroup count per dimension the WebGPU limits guarantee.
-const MAX_GROUPS: u32 = 65_535;
 /// Floats of the builder's parameters (L_* in lists.wgsl).
 const PARAMS: usize = 12;
 
@@ -88,29 +84,6 @@ fn cell_cap(n: usize) -> usize {
     2 * n + 4096
 }
 
-/// The workgroups of a dispatch over `items`, in two dimensions past the per-dimension limit.
-fn groups(items: u64, per_group: u64) -> (u32, u32) {
-    let g = items.div_ceil(per_group).max(1) as u32;
-    let x = g.min(MAX_GROUPS);
-    (x, g.div_ceil(x))
-}
-
-fn bind_layout(device: &wgpu::Device, bindings: u32, label: &str) -> wgpu::BindGroupLayout {
-    let entries: Vec<wgpu::BindGroupLayoutEntry> = (0..bindings)
-        .map(|binding| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only: false },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        })
-        .collect();
-    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries: &entries })
-}
-
 fn pipelines(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
@@ -145,7 +118,7 @@ fn pipelines(
 impl ListBuilder {
     /// Builds the kernels (inside the caller's validation scope).
     pub fn new(device: &wgpu::Device, scalar: &str) -> Self {
-        let (layout, scan_layout) = (bind_layout(device, 19, "lists"), bind_layout(device, 2, "scan"));
+        let (layout, scan_layout) = (storage_layout(device, 19, "lists"), storage_layout(device, 2, "scan"));
         let entries: Vec<&str> = PASSES.iter().map(|p| p.1).collect();
         let source = format!("{scalar}\n{}", include_str!("kernels/lists.wgsl"));
         let passes = pipelines(device, &layout, source, "lists", &entries);

@@ -12,7 +12,7 @@
 //! end the dynamic state comes down (only the motion when lazy, the rest on `sync`) and the
 //! host runs the step's guards.
 
-use crate::device::Gpu;
+use crate::device::{Gpu, WORKGROUP, groups, storage_layout};
 use crate::lists::{Grid, ListBuilder, StepBuffers};
 use bytemuck::{Pod, Zeroable};
 use icetank_core::bonds::{BondBreak, BondOutput, BondState, BreakMode};
@@ -28,11 +28,8 @@ use std::f64::consts::PI;
 /// Steps recorded into one submission at most: the host reads the control block once per
 /// batch, so this bounds how long it waits before it learns of an event.
 const BATCH: u64 = 256;
-/// Workgroup size of every per-item kernel (WORKGROUP in common.wgsl).
-const WORKGROUP: u32 = 64;
-/// Largest workgroup count per dimension the WebGPU limits guarantee.
-const MAX_GROUPS: u32 = 65_535;
 
+/// Why the recording stopped (Control.halt in common.wgsl).
 const HALT_REBUILD: u32 = 1;
 const HALT_EVENT: u32 = 2;
 /// Floats per failure record (bonds.wgsl).
@@ -286,20 +283,7 @@ impl GpuStepper {
     /// first step).
     pub fn new(gpu: Gpu) -> Result<Self, StepperError> {
         let device = &gpu.device;
-        let entries: Vec<wgpu::BindGroupLayoutEntry> = (0..SLOTS as u32)
-            .map(|binding| wgpu::BindGroupLayoutEntry {
-                binding,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Storage { read_only: false },
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            })
-            .collect();
-        let layout = device
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("step"), entries: &entries });
+        let layout = storage_layout(device, SLOTS as u32, "step");
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("step"),
             bind_group_layouts: &[Some(&layout)],
@@ -525,7 +509,7 @@ impl GpuStepper {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             pass.set_bind_group(0, self.bind_group.as_ref(), &[]);
             pass.set_pipeline(&self.pipelines[Pass::SetReference as usize]);
-            let (x, y) = groups_of(n as u32);
+            let (x, y) = groups(n as u64, WORKGROUP as u64);
             pass.dispatch_workgroups(x, y, 1);
         }
         submit(&self.gpu, encoder);
@@ -778,7 +762,7 @@ impl GpuStepper {
                     Pass::EndOfStep | Pass::LedgerTotal => pass.dispatch_workgroups(1, 1, 1),
                     Pass::MeshLoad => pass.dispatch_workgroups(items, 1, 1),
                     _ => {
-                        let (x, y) = groups_of(items);
+                        let (x, y) = groups(items as u64, WORKGROUP as u64);
                         pass.dispatch_workgroups(x, y, 1);
                     }
                 }
@@ -1064,13 +1048,6 @@ impl Stepper for GpuStepper {
         let t = self.traffic.get();
         Some((t.uploaded, t.downloaded))
     }
-}
-
-/// The workgroups of a per-item pass, in two dimensions past the per-dimension limit.
-fn groups_of(items: u32) -> (u32, u32) {
-    let groups = items.div_ceil(WORKGROUP);
-    let x = groups.min(MAX_GROUPS);
-    (x, groups.div_ceil(x))
 }
 
 /// Failure records the log holds per step: a step that breaks more bonds than this is a
