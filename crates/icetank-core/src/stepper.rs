@@ -58,6 +58,14 @@ pub trait Stepper {
         Ok(())
     }
 
+    /// Brings up to date what [`World::energy_state`] and the energy ledger read: the motion,
+    /// the bonds' and contacts' history, the wall springs, the mesh contacts and the ledger,
+    /// but not the last step's forces and pair outputs. For a caller that samples the energy
+    /// often (the run loop, at every load sample); the rest waits for [`Stepper::sync`].
+    fn sync_energy(&mut self, world: &mut World) -> Result<(), StepperError> {
+        self.sync(world)
+    }
+
     /// Says that the caller changed `world` since the last `advance` (a stepper that keeps the
     /// state on its device then takes it up again). Needed only for a change at the same step:
     /// a world at another step or time, or with other counts, is taken up anyway.

@@ -252,6 +252,10 @@ const DYNAMIC: [Slot; 10] = [
     Slot::MeshDyn,
     Slot::Ledger,
 ];
+/// What the energy balance reads ([`Stepper::sync_energy`]): all of [`DYNAMIC`] but the forces
+/// and the bonds' and contacts' outputs.
+const ENERGY: [Slot; 6] =
+    [Slot::State, Slot::BondState, Slot::ContactHist, Slot::PlaneSprings, Slot::MeshDyn, Slot::Ledger];
 /// What a lazy `advance` brings back: positions, velocities and spins (the guards, the
 /// recorders' extremes) and the contacts' history (the overlap guard reads the crushed depth).
 const MOTION: [Slot; 2] = [Slot::State, Slot::ContactHist];
@@ -1036,6 +1040,14 @@ impl Stepper for GpuStepper {
         if self.stale && self.resident == Some(stamp(world)) {
             self.download_all(world)?;
             self.stale = false;
+        }
+        Ok(())
+    }
+
+    fn sync_energy(&mut self, world: &mut World) -> Result<(), StepperError> {
+        // The forces and outputs stay older than the device's: `stale` holds for them.
+        if self.stale && self.resident == Some(stamp(world)) {
+            self.download(world, &ENERGY)?;
         }
         Ok(())
     }

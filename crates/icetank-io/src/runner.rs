@@ -96,6 +96,10 @@ pub struct Summary {
     pub backend: String,
     #[serde(default)]
     pub device: String,
+    /// Bytes that crossed between host and device, [up, down], in this process's part of the
+    /// run (a resumed run counts from its resume); absent on the CPU backend.
+    #[serde(default)]
+    pub transferred_bytes: Option<[u64; 2]>,
     /// The CPU kernel of the bond pass ("scalar", "avx2", "avx512"; icetank_core::kernel),
     /// on the CPU backend.
     #[serde(default)]
@@ -480,8 +484,11 @@ fn drive(
                 && next_frame <= plan.duration + 0.5 * dt;
             let snapshot_due =
                 in_tow && plan.snapshot_times.get(snapshots_written as usize).is_some_and(|&ts| t >= ts - 0.5 * dt);
-            if sample_due || frame_due || snapshot_due {
+            if frame_due || snapshot_due {
                 stepper.sync(world).map_err(RunError::from_stepper)?;
+            } else if sample_due {
+                // A load sample records the energy balance, which needs no forces.
+                stepper.sync_energy(world).map_err(RunError::from_stepper)?;
             }
             if in_tow {
                 energy.start(world);
@@ -572,7 +579,8 @@ fn drive(
     extremes.observe(world, world.time - plan.settle, level);
     let budget = energy.balance(world).map(EnergySummary::from);
     let device = (stepper.backend(), stepper.device());
-    let summary = summarise(lc, dir, world, plan, warnings, wall, opts.threads, device, budget, extremes)?;
+    let mut summary = summarise(lc, dir, world, plan, warnings, wall, opts.threads, device, budget, extremes)?;
+    summary.transferred_bytes = stepper.transferred().map(|(up, down)| [up, down]);
     let p = dir.join("summary.json");
     let json = serde_json::to_string_pretty(&summary).map_err(|e| IoError::Other(e.to_string()))?;
     std::fs::write(&p, json + "\n").map_err(|e| IoError::file(&p, e))?;
@@ -723,6 +731,7 @@ fn summarise(
         threads,
         backend: backend.to_string(),
         device,
+        transferred_bytes: None,
         kernel: (backend == Backend::Cpu.as_str()).then(|| world.kernel().to_string()),
         particle_steps_per_s: n as f64 * world.steps as f64 / wall.max(1e-9),
         window_s: report.window_s,

@@ -312,6 +312,14 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
         "the lazy stepper reads back less by at least {left_on_device} bytes: {t_lazy:?} against {t_whole:?}"
     );
     assert_ne!(a.particles.forces, b.particles.forces, "the forces stayed on the device");
+    // What the energy balance reads comes back alone.
+    lazy.sync_energy(&mut a).unwrap();
+    for k in 0..a.bonds.len() {
+        assert_eq!(a.bonds.states.get(k), b.bonds.states.get(k), "bond {k}");
+    }
+    assert_eq!(a.energy, b.energy, "the energy ledger comes back for the energy balance");
+    assert_eq!(a.energy_state(), b.energy_state());
+    assert_ne!(a.particles.forces, b.particles.forces, "the forces are not part of it");
     lazy.sync(&mut a).unwrap();
     assert_eq!(a.particles.forces, b.particles.forces);
     assert_eq!(a.particles.torques, b.particles.torques);
