@@ -97,7 +97,7 @@ pub struct Summary {
     #[serde(default)]
     pub device: String,
     /// Bytes that crossed between host and device, [up, down], in this process's part of the
-    /// run (a resumed run counts from its resume); absent on the CPU backend.
+    /// run (a resumed run counts from its resume); null on the CPU backend.
     #[serde(default)]
     pub transferred_bytes: Option<[u64; 2]>,
     /// The CPU kernel of the bond pass ("scalar", "avx2", "avx512"; icetank_core::kernel),
