@@ -31,6 +31,8 @@ const BATCH: u64 = 256;
 
 /// Why the recording stopped (Control.halt in common.wgsl).
 const HALT_REBUILD: u32 = 1;
+/// A rebuild after an element moved 10 r_max, or to a non-finite position.
+const HALT_SUSPECT: u32 = 3;
 const HALT_EVENT: u32 = 2;
 /// Floats per failure record (bonds.wgsl).
 const FAILURE_FIELDS: usize = 8;
@@ -70,6 +72,7 @@ struct Params {
     water_drag_h: f64,
     water_drag_v: f64,
     water_drag_r: f64,
+    suspect_distance: f64,
 }
 
 /// The control block of common.wgsl.
@@ -963,7 +966,8 @@ impl Stepper for GpuStepper {
             }
             // A stop after a step's opening (its drift): that step's structures move now, and
             // the next batch resumes it from its forces.
-            resume = control.halt == HALT_REBUILD || (control.halt == 0 && plan.open_end);
+            let rebuild = control.halt == HALT_REBUILD || control.halt == HALT_SUSPECT;
+            resume = rebuild || (control.halt == 0 && plan.open_end);
             if resume {
                 let t = world.time;
                 world.structures.iter_mut().for_each(|s| s.advance(t, world.params.dt));
@@ -984,8 +988,9 @@ impl Stepper for GpuStepper {
                 // down, the contact list and the candidates go up, and the device takes its
                 // positions as the reference positions.
                 HALT_REBUILD if !world.reorder_due() && !self.host_lists => self.rebuild_on_device(world)?,
-                // A reorder renumbers every slot: the host does it, with the whole state.
-                HALT_REBUILD => {
+                // A reorder renumbers every slot, and a state that may have blown up is checked
+                // (World::rebuild_neighbours): the host does those, with the whole state.
+                HALT_REBUILD | HALT_SUSPECT => {
                     self.download_all(world)?;
                     world.rebuild_neighbours()?;
                     world.update_candidates();
@@ -1328,6 +1333,7 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize) -> Vec<Vec<
         water_drag_h: water.map_or(0.0, |w| -0.5 * w.density * w.drag_horizontal),
         water_drag_v: water.map_or(0.0, |w| -0.5 * w.density * w.drag_vertical),
         water_drag_r: water.map_or(0.0, |w| -0.5 * w.drag_rotational * w.density),
+        suspect_distance: 10.0 * p.radii.iter().cloned().fold(0.0, f64::max),
     };
     let kind = |k: ParticleKind| match k {
         ParticleKind::Free => 0,

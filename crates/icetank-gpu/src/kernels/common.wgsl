@@ -9,6 +9,7 @@ const CRUSHED: u32 = 3u;
 // Why the stepper stopped recording (Control.halt).
 const HALT_REBUILD: u32 = 1u; // something moved half the skin: the lists are rebuilt
 const HALT_EVENT: u32 = 2u; // a bond failed (its pair joins the contact list) or an element is crushed away
+const HALT_SUSPECT: u32 = 3u; // a rebuild, after something moved suspect_distance: the host checks the state
 
 // Every constant of the step, written by the host once per batch. Counts are stored as Real so
 // that the struct has one alignment; they are exact integers.
@@ -53,6 +54,9 @@ struct Params {
     water_drag_h: Real,
     water_drag_v: Real,
     water_drag_r: Real,
+    // 10 r_max: an element that has moved this far since the lists were built (or to a
+    // non-finite position) makes the rebuild check the state first (World::rebuild_neighbours).
+    suspect_distance: Real,
 };
 
 struct Control {

@@ -434,3 +434,23 @@ fn the_device_builds_the_cpus_contact_lists_for_a_loose_heap() {
     assert_eq!(on_gpu.neighbours.contacts.springs, by_host.neighbours.contacts.springs);
     assert_eq!(on_gpu.energy, by_host.energy);
 }
+
+/// A state that blows up is stopped at the step the CPU stops it, with the CPU's error: an
+/// element whose velocity turns non-finite makes the next step's rebuild check the state.
+#[test]
+fn a_non_finite_element_stops_both_backends_at_the_same_step() {
+    let Some(mut gpu) = harness::gpu() else { return };
+    let mut errors = Vec::new();
+    for stepper in [&mut CpuStepper as &mut dyn Stepper, &mut gpu] {
+        let mut w = loose_heap();
+        harness::run(stepper, &mut w, 200, 100);
+        stepper.sync(&mut w).unwrap();
+        w.particles.velocities[37] = Vec3::new(f64::NAN, 0.0, 0.0);
+        stepper.reload();
+        let e = stepper.advance(&mut w, 300, &mut []).expect_err("a non-finite velocity stops the run");
+        eprintln!("{}: {e}", stepper.backend());
+        errors.push(e.to_string());
+    }
+    assert!(errors[0].contains("non-finite"), "{}", errors[0]);
+    assert_eq!(errors[0], errors[1], "the same step, element and message on both backends");
+}
