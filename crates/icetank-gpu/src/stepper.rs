@@ -475,10 +475,7 @@ impl GpuStepper {
     /// the host's grid.
     fn rebuild_on_device(&mut self, world: &mut World) -> Result<(), StepperError> {
         let with_structures = !world.structures.is_empty();
-        let n = world.particles.len();
-        let r_max = world.particles.radii.iter().cloned().fold(0.0, f64::max);
-        let skin = world.neighbours.skin;
-        let grid = Grid { elements: n, skin, cell: 2.0 * r_max + skin };
+        let (n, grid) = (world.particles.len(), grid_of(world));
         let submit = |gpu: &Gpu, encoder: wgpu::CommandEncoder| gpu.queue.submit([encoder.finish()]);
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
         self.bind_lists();
@@ -553,10 +550,7 @@ impl GpuStepper {
         self.gpu.queue.write_buffer(&self.buffers[Slot::ContactPairs as usize], 8 * old, &new);
         self.count(new.len() as u64, 0);
         self.set_contact_count(total as usize);
-        let n = world.particles.len();
-        let r_max = world.particles.radii.iter().cloned().fold(0.0, f64::max);
-        let skin = world.neighbours.skin;
-        let grid = Grid { elements: n, skin, cell: 2.0 * r_max + skin };
+        let (n, grid) = (world.particles.len(), grid_of(world));
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
         let fresh = total - old;
         encoder.clear_buffer(&self.buffers[Slot::ContactHist as usize], 32 * old, Some(32 * fresh));
@@ -1065,6 +1059,13 @@ impl Stepper for GpuStepper {
         let t = self.traffic.get();
         Some((t.uploaded, t.downloaded))
     }
+}
+
+/// What the list builder needs of the world (Neighbours::rebuild's cells: 2 r_max + skin).
+fn grid_of(world: &World) -> Grid {
+    let r_max = world.particles.radii.iter().cloned().fold(0.0, f64::max);
+    let skin = world.neighbours.skin;
+    Grid { elements: world.particles.len(), skin, cell: 2.0 * r_max + skin }
 }
 
 /// Failure records the log holds per step: a step that breaks more bonds than this is a

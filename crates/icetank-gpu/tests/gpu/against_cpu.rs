@@ -9,19 +9,24 @@ use icetank_core::stepper::{CpuStepper, LoadSums, Stepper};
 use icetank_core::water::Water;
 use icetank_core::{ContactMaterial, Plane, Vec3, World, WorldParameters};
 
-/// A bonded sheet floating on water, clamped at one corner, pressed down at the far edge,
-/// sliding on a floor plane and turning: every pass of the step is busy.
-fn busy_sheet() -> World {
-    let r = 0.005;
-    let bonds = BondParameters {
+/// Bonds of the model ice's stiffness that never fail, with dashpot ratio `damping_ratio`.
+fn unbreakable_bonds(damping_ratio: f64) -> BondParameters {
+    BondParameters {
         modulus: 7.5e6,
         poisson: 0.3,
         normal_strength: 1e9,
         shear_strength: 1e9,
         friction: 0.3,
         radius_multiplier: 1.0,
-        damping_ratio: 0.05,
-    };
+        damping_ratio,
+    }
+}
+
+/// A bonded sheet floating on water, clamped at one corner, pressed down at the far edge,
+/// sliding on a floor plane and turning: every pass of the step is busy.
+fn busy_sheet() -> World {
+    let r = 0.005;
+    let bonds = unbreakable_bonds(0.05);
     let material =
         ContactMaterial { modulus: 7.5e6, poisson: 0.3, friction: 0.3, restitution: 0.5, crushing_strength: None };
     let params = WorldParameters { dt: 1e-5, skin: 0.2 * r, ..Default::default() };
@@ -348,15 +353,7 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
 /// Loose spheres of three sizes, thrown into a box with friction: no bonds, many contacts
 /// that slide and stick, and lists rebuilt every few dozen steps (a reorder every twentieth).
 fn loose_heap() -> World {
-    let bonds = BondParameters {
-        modulus: 7.5e6,
-        poisson: 0.3,
-        normal_strength: 1e9,
-        shear_strength: 1e9,
-        friction: 0.3,
-        radius_multiplier: 1.0,
-        damping_ratio: 0.0,
-    };
+    let bonds = unbreakable_bonds(0.0);
     let material =
         ContactMaterial { modulus: 7.5e6, poisson: 0.3, friction: 0.4, restitution: 0.3, crushing_strength: None };
     let r = 0.005;
