@@ -5,6 +5,7 @@
 //! returns; a caller that asks for less traffic ([`Stepper::set_lazy`]) gets the motion back
 //! after each `advance` and the rest on [`Stepper::sync`].
 
+use crate::energy::EnergyState;
 use crate::math::Vec3;
 use crate::world::{EngineError, World};
 
@@ -58,12 +59,13 @@ pub trait Stepper {
         Ok(())
     }
 
-    /// Brings up to date what [`World::energy_state`] and the energy ledger read: the motion,
-    /// the bonds' and contacts' history, the wall springs, the mesh contacts and the ledger,
-    /// but not the last step's forces and pair outputs. For a caller that samples the energy
-    /// often (the run loop, at every load sample); the rest waits for [`Stepper::sync`].
-    fn sync_energy(&mut self, world: &mut World) -> Result<(), StepperError> {
-        self.sync(world)
+    /// The energy the free elements hold now ([`World::energy_state`]), with the world's
+    /// energy ledger brought up to date. For a caller that samples the energy often (the run
+    /// loop, at every load sample): a stepper that keeps the state on its device sums it
+    /// there, and the rest of the world waits for [`Stepper::sync`].
+    fn energy_state(&mut self, world: &mut World) -> Result<EnergyState, StepperError> {
+        self.sync(world)?;
+        Ok(world.energy_state())
     }
 
     /// Says that the caller changed `world` since the last `advance` (a stepper that keeps the

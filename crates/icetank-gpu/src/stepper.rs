@@ -17,7 +17,7 @@ use crate::lists::{Grid, ListBuilder, StepBuffers};
 use bytemuck::{Pod, Zeroable};
 use icetank_core::bonds::{BondBreak, BondOutput, BondState, BreakMode};
 use icetank_core::contact::damping_ratio_for_restitution;
-use icetank_core::energy::EnergyLedger;
+use icetank_core::energy::{EnergyLedger, EnergyState};
 use icetank_core::math::GRAVITY;
 use icetank_core::particles::ParticleKind;
 use icetank_core::stepper::{LoadSums, Stepper, StepperError};
@@ -123,8 +123,8 @@ enum Slot {
 
 const SLOTS: usize = 31;
 
-/// Floats of the ledger's sums and of each of its partial sums, one per workgroup of the
-/// per-element passes (BOOKED in common.wgsl).
+/// Floats of the ledger's sums, of the energy held (HELD in common.wgsl) and of each of its
+/// partial sums, one per workgroup of the per-element passes (BOOKED).
 const BOOKED: usize = 7;
 /// Floats per structure candidate in mesh_dyn: the history (4), then the output (OUTPUT in
 /// mesh.wgsl).
@@ -147,9 +147,11 @@ enum Pass {
     CrushWatch,
     LedgerTotal,
     SetReference,
+    Held,
+    HeldTotal,
 }
 
-const PASSES: [(Pass, &str, &str); 13] = [
+const PASSES: [(Pass, &str, &str); 15] = [
     (Pass::KickDrift, "integrate", "kick_drift"),
     (Pass::Watch, "neighbours", "watch"),
     (Pass::Contacts, "contacts", "contacts"),
@@ -163,6 +165,8 @@ const PASSES: [(Pass, &str, &str); 13] = [
     (Pass::CrushWatch, "integrate", "crush_watch"),
     (Pass::LedgerTotal, "energy", "ledger_total"),
     (Pass::SetReference, "neighbours", "set_reference"),
+    (Pass::Held, "energy", "held"),
+    (Pass::HeldTotal, "energy", "held_total"),
 ];
 
 fn kernel_source(file: &str) -> String {
@@ -255,10 +259,6 @@ const DYNAMIC: [Slot; 10] = [
     Slot::MeshDyn,
     Slot::Ledger,
 ];
-/// What the energy balance reads ([`Stepper::sync_energy`]): all of [`DYNAMIC`] but the forces
-/// and the bonds' and contacts' outputs.
-const ENERGY: [Slot; 6] =
-    [Slot::State, Slot::BondState, Slot::ContactHist, Slot::PlaneSprings, Slot::MeshDyn, Slot::Ledger];
 /// What a lazy `advance` brings back: positions, velocities and spins (the guards, the
 /// recorders' extremes) and the contacts' history (the overlap guard reads the crushed depth).
 const MOTION: [Slot; 2] = [Slot::State, Slot::ContactHist];
@@ -738,36 +738,7 @@ impl GpuStepper {
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             pass.set_bind_group(0, self.bind_group.as_ref(), &[]);
-            let z = self.sizes;
-            let with_mesh = z.structures > 0;
-            let mut dispatch = |p: Pass| {
-                let items = match p {
-                    Pass::KickDrift
-                    | Pass::Watch
-                    | Pass::Gather
-                    | Pass::Kick
-                    | Pass::CrushWatch
-                    | Pass::SetReference => z.particles,
-                    Pass::Contacts => z.contacts,
-                    Pass::Bonds => z.bonds,
-                    Pass::Mesh => z.candidates,
-                    Pass::MeshApply => z.particles * with_mesh as u32,
-                    Pass::MeshLoad => z.structures,
-                    Pass::EndOfStep | Pass::LedgerTotal => 1,
-                };
-                if items == 0 {
-                    return;
-                }
-                pass.set_pipeline(&self.pipelines[p as usize]);
-                match p {
-                    Pass::EndOfStep | Pass::LedgerTotal => pass.dispatch_workgroups(1, 1, 1),
-                    Pass::MeshLoad => pass.dispatch_workgroups(items, 1, 1),
-                    _ => {
-                        let (x, y) = groups(items as u64, WORKGROUP as u64);
-                        pass.dispatch_workgroups(x, y, 1);
-                    }
-                }
-            };
+            let mut dispatch = |p: Pass| self.dispatch(&mut pass, p);
             let tail = [
                 Pass::Contacts,
                 Pass::Bonds,
@@ -813,6 +784,56 @@ impl GpuStepper {
             })
             .collect();
         Ok((bytemuck::pod_read_unaligned(&got[0]), loads))
+    }
+
+    /// Records pass `p` over its items (none when it has none).
+    fn dispatch(&self, pass: &mut wgpu::ComputePass, p: Pass) {
+        let z = self.sizes;
+        let with_mesh = z.structures > 0;
+        let items = match p {
+            Pass::KickDrift
+            | Pass::Watch
+            | Pass::Gather
+            | Pass::Kick
+            | Pass::CrushWatch
+            | Pass::SetReference
+            | Pass::Held => z.particles,
+            Pass::Contacts => z.contacts,
+            Pass::Bonds => z.bonds,
+            Pass::Mesh => z.candidates,
+            Pass::MeshApply => z.particles * with_mesh as u32,
+            Pass::MeshLoad => z.structures,
+            Pass::EndOfStep | Pass::LedgerTotal | Pass::HeldTotal => 1,
+        };
+        if items == 0 {
+            return;
+        }
+        pass.set_pipeline(&self.pipelines[p as usize]);
+        match p {
+            Pass::EndOfStep | Pass::LedgerTotal | Pass::HeldTotal => pass.dispatch_workgroups(1, 1, 1),
+            Pass::MeshLoad => pass.dispatch_workgroups(items, 1, 1),
+            _ => {
+                let (x, y) = groups(items as u64, WORKGROUP as u64);
+                pass.dispatch_workgroups(x, y, 1);
+            }
+        }
+    }
+
+    /// The energy the free elements of the device's state hold (energy.wgsl `held`), and the
+    /// ledger, which goes into `world`: 80 bytes come down.
+    fn energy_on_device(&self, world: &mut World) -> Result<EnergyState, StepperError> {
+        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_bind_group(0, self.bind_group.as_ref(), &[]);
+            self.dispatch(&mut pass, Pass::Held);
+            self.dispatch(&mut pass, Pass::HeldTotal);
+        }
+        self.gpu.queue.submit([encoder.finish()]);
+        let got = self.read_ranges(&[(&self.buffers[Slot::Ledger as usize], 0, 8 * (BOOKED + 3))])?;
+        let v: Vec<f64> = bytemuck::pod_collect_to_vec(&got[0]);
+        write_back(world, Slot::Ledger, &got[0][..8 * BOOKED]);
+        Ok(EnergyState { kinetic: v[BOOKED], elastic: v[BOOKED + 1], potential: v[BOOKED + 2] })
     }
 
     /// The failures of the step that just ended, in bond order, as the CPU's bond pass logs
@@ -1043,12 +1064,12 @@ impl Stepper for GpuStepper {
         Ok(())
     }
 
-    fn sync_energy(&mut self, world: &mut World) -> Result<(), StepperError> {
-        // The forces and outputs stay older than the device's: `stale` holds for them.
-        if self.stale && self.resident == Some(stamp(world)) {
-            self.download(world, &ENERGY)?;
+    fn energy_state(&mut self, world: &mut World) -> Result<EnergyState, StepperError> {
+        // The device sums what it holds; the rest of the world stays as old as it was.
+        if self.resident == Some(stamp(world)) {
+            return self.energy_on_device(world);
         }
-        Ok(())
+        Ok(world.energy_state())
     }
 
     fn reload(&mut self) {
@@ -1406,8 +1427,8 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize) -> Vec<Vec<
             Slot::Ledger => {
                 let e = world.energy;
                 let sums = [e.work, e.bond_damping, e.contact_damping, e.friction, e.drag, e.fracture, e.crushing];
-                let partials = n.div_ceil(WORKGROUP as usize) * BOOKED;
-                reals(sums.into_iter().chain(std::iter::repeat_n(0.0, partials)))
+                let held_and_partials = (1 + n.div_ceil(WORKGROUP as usize)) * BOOKED;
+                reals(sums.into_iter().chain(std::iter::repeat_n(0.0, held_and_partials)))
             }
         }
     };

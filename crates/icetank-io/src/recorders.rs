@@ -3,6 +3,7 @@
 
 use crate::error::IoError;
 use icetank_core::bonds::BondBreak;
+use icetank_core::energy::EnergyState;
 use icetank_core::stepper::LoadSums;
 use icetank_core::{Vec3, World};
 use serde::{Deserialize, Serialize};
@@ -133,13 +134,15 @@ pub const ENERGY_HEADER: &str = "time_s,work_j,dissipated_j,bond_damping_j,conta
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EnergyReference {
     pub ledger: icetank_core::energy::EnergyLedger,
-    pub state: icetank_core::energy::EnergyState,
+    pub state: EnergyState,
 }
 
 /// energy.csv: the energy budget of the ice since the tow started, J, one row per load
 /// sample: work of the structures; what was dissipated, in all and by mechanism; kinetic and
 /// elastic energy held (absolute); the change of potential energy (gravity and buoyancy); and
-/// the residual work − (dissipated + Δkinetic + Δelastic + Δpotential).
+/// the residual work − (dissipated + Δkinetic + Δelastic + Δpotential). `held` is the energy the
+/// elements hold now, as [`World::energy_state`] gives it (the run's stepper sums it:
+/// [`icetank_core::stepper::Stepper::energy_state`]); the ledger is `world`'s.
 pub struct EnergyRecorder {
     file: BufWriter<File>,
     path: PathBuf,
@@ -153,20 +156,20 @@ impl EnergyRecorder {
     }
 
     /// Fixes the reference at the start of the tow (once).
-    pub fn start(&mut self, world: &World) {
+    pub fn start(&mut self, world: &World, held: EnergyState) {
         if self.reference.is_none() {
-            self.reference = Some(EnergyReference { ledger: world.energy, state: world.energy_state() });
+            self.reference = Some(EnergyReference { ledger: world.energy, state: held });
         }
     }
 
     /// The budget from the start of the tow to now.
-    pub fn balance(&self, world: &World) -> Option<icetank_core::energy::EnergyBalance> {
+    pub fn balance(&self, world: &World, held: EnergyState) -> Option<icetank_core::energy::EnergyBalance> {
         let r = self.reference?;
-        Some(icetank_core::energy::EnergyBalance::new(r.ledger, r.state, world.energy, world.energy_state()))
+        Some(icetank_core::energy::EnergyBalance::new(r.ledger, r.state, world.energy, held))
     }
 
-    pub fn record(&mut self, t: f64, world: &World) -> Result<(), IoError> {
-        let Some(b) = self.balance(world) else { return Ok(()) };
+    pub fn record(&mut self, t: f64, world: &World, held: EnergyState) -> Result<(), IoError> {
+        let Some(b) = self.balance(world, held) else { return Ok(()) };
         let l = &b.ledger;
         writeln!(
             self.file,

@@ -476,7 +476,6 @@ fn drive(
                 extremes.observe(world, t, level);
             }
             let in_tow = t > -0.5 * dt;
-            let sample_due = in_tow && (energy.reference.is_none() || loads.sample_ends(t));
             let next_frame = frames.times.len() as f64 * plan.frame_interval;
             let frame_due = in_tow
                 && plan.frame_interval > 0.0
@@ -486,12 +485,12 @@ fn drive(
                 in_tow && plan.snapshot_times.get(snapshots_written as usize).is_some_and(|&ts| t >= ts - 0.5 * dt);
             if frame_due || snapshot_due {
                 stepper.sync(world).map_err(RunError::from_stepper)?;
-            } else if sample_due {
-                // A load sample records the energy balance, which needs no forces.
-                stepper.sync_energy(world).map_err(RunError::from_stepper)?;
             }
             if in_tow {
-                energy.start(world);
+                if energy.reference.is_none() {
+                    let held = stepper.energy_state(world).map_err(RunError::from_stepper)?;
+                    energy.start(world, held);
+                }
                 let s = loads.sums();
                 if !(s.force.is_finite() && s.moment.is_finite()) {
                     world.check()?;
@@ -502,7 +501,9 @@ fn drive(
                     .into());
                 }
                 if loads.close_sample(t, world)? {
-                    energy.record(t, world)?;
+                    // The energy balance at the sample: the stepper sums the energy held.
+                    let held = stepper.energy_state(world).map_err(RunError::from_stepper)?;
+                    energy.record(t, world, held)?;
                 }
                 if frame_due {
                     world.check()?;
@@ -577,7 +578,8 @@ fn drive(
     }
     let wall = wall_before + started.elapsed().as_secs_f64();
     extremes.observe(world, world.time - plan.settle, level);
-    let budget = energy.balance(world).map(EnergySummary::from);
+    let held = stepper.energy_state(world).map_err(RunError::from_stepper)?;
+    let budget = energy.balance(world, held).map(EnergySummary::from);
     let device = (stepper.backend(), stepper.device());
     let mut summary = summarise(lc, dir, world, plan, warnings, wall, opts.threads, device, budget, extremes)?;
     summary.transferred_bytes = stepper.transferred().map(|(up, down)| [up, down]);

@@ -81,10 +81,7 @@ fn bonds(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
         }
         bond_intact[k] = 0u;
         zero_output(k);
-        let held = 0.5lf * normal_force * normal_force / (kn * area)
-            + 0.5lf * dot3(shear_force, shear_force) / (ks * area)
-            + 0.5lf * twist_moment * twist_moment / (ks * polar)
-            + 0.5lf * dot3(bend_moment, bend_moment) / (kn * bend_inertia);
+        let held = bond_stored_energy(normal_force, shear_force, twist_moment, bend_moment, kn, ks, area, polar, bend_inertia);
         let pressed = max(ra + rb - dist, 0.0lf);
         let rmin = min(ra, rb);
         let contact = 0.5lf * (params.bond_modulus * PI * rmin * rmin / (ra + rb)) * pressed * pressed;

@@ -141,9 +141,11 @@ struct Booking {
 };
 
 const NO_BOOKING: Booking = Booking(0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.0lf, 0.0lf);
-// The ledger: the run's sums (BOOKED, in the order of Booking), then one partial sum per
-// workgroup of the per-element passes (energy.wgsl adds them up).
+// The ledger: the run's sums (BOOKED, in the order of Booking), the energy the elements hold
+// (HELD, energy.wgsl), then one partial sum per workgroup of the per-element passes
+// (energy.wgsl adds them up).
 const BOOKED: u32 = 7u;
+const HELD: u32 = BOOKED;
 var<workgroup> shares: array<Booking, WORKGROUP>;
 var<workgroup> eighths: array<Booking, 8>;
 
@@ -159,7 +161,12 @@ fn add_booking(a: Booking, b: Booking) -> Booking {
     );
 }
 
-// The booking kept in the ledger at `at` (the run's sums at 0, partial g at BOOKED (1 + g)).
+// Where workgroup g's partial sum lies in the ledger.
+fn partial_at(g: u32) -> u32 {
+    return BOOKED * (2u + g);
+}
+
+// The booking kept in the ledger at `at` (the run's sums at 0, partial g at partial_at(g)).
 fn load_booking(at: u32) -> Booking {
     return Booking(
         ledger[at], ledger[at + 1u], ledger[at + 2u], ledger[at + 3u], ledger[at + 4u], ledger[at + 5u], ledger[at + 6u],
@@ -199,7 +206,7 @@ fn book(share: Booking, lane: u32, wid: vec3<u32>, groups: vec3<u32>, stop: bool
         for (var m = 1u; m < 8u; m++) {
             s = add_booking(s, eighths[m]);
         }
-        let at = BOOKED * (1u + g);
+        let at = partial_at(g);
         if add {
             s = add_booking(load_booking(at), s);
         }
@@ -357,9 +364,34 @@ fn contact_law(
         slid = (work - gained) / (2.0lf * ks);
     }
     let damped = (normal_force - elastic) * overlap_rate * dt;
-    let held = max(overlap - crushed, 0.0lf);
-    let stored = 0.5lf * kn * held * held + 0.5lf * dot3(spring, spring) / ks;
+    let stored = stored_energy(kn, poisson, overlap, crushed, spring);
     return ContactResult(normal * normal_force + spring, normal_force, spring, crushed, damped, slid, crushing, stored);
+}
+
+// The elastic energy a contact holds (ContactLaw::stored_energy): ½ k_n (δ − δ_p)² in its
+// normal spring, ½ |F_t|² / k_s in its tangential one, J.
+fn stored_energy(kn: Real, poisson: Real, overlap: Real, crushed: Real, spring: Vec3) -> Real {
+    let ks = kn / (2.0lf * (1.0lf + poisson));
+    let held = max(overlap - crushed, 0.0lf);
+    return 0.5lf * kn * held * held + 0.5lf * dot3(spring, spring) / ks;
+}
+
+// The elastic energy a parallel bond holds in its normal force, shear force, twist and bending
+// moment (icetank_core::bonds::bond_energy), J.
+fn bond_stored_energy(
+    normal_force: Real,
+    shear_force: Vec3,
+    twist_moment: Real,
+    bend_moment: Vec3,
+    kn: Real,
+    ks: Real,
+    area: Real,
+    polar: Real,
+    bend_inertia: Real,
+) -> Real {
+    return 0.5lf * normal_force * normal_force / (kn * area) + 0.5lf * dot3(shear_force, shear_force) / (ks * area)
+        + 0.5lf * twist_moment * twist_moment / (ks * polar)
+        + 0.5lf * dot3(bend_moment, bend_moment) / (kn * bend_inertia);
 }
 
 // The structures' layout (mesh.wgsl): mesh_topo starts with the structure count and a header
@@ -381,6 +413,13 @@ const H_CLOSED: u32 = 12u;
 const H_MOTION: u32 = 13u; // mesh_motion: position, velocity (6) per step of the batch
 const H_LOAD: u32 = 14u; // mesh_motion: accumulated load (7), then the last step's (7)
 const H_FRICTION: u32 = 15u; // mesh_geom: μ of the structure
+// Per candidate: force (3), torque on the element (3), moment on the structure (3), normal
+// force, in contact (0 or 1, at O_IN_CONTACT), panel (the deepest triangle), the elastic
+// energy the contact holds (at O_STORED), what its dashpot, sliding and crushing took over the
+// step, and the work the structure did on the element over the step (F · V_s Δt), J.
+const OUTPUT: u32 = 17u;
+const O_IN_CONTACT: u32 = 10u;
+const O_STORED: u32 = 12u;
 
 fn header(s: u32, field: u32) -> u32 {
     return mesh_topo[1u + HEADER * s + field];

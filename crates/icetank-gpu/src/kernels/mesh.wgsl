@@ -7,13 +7,8 @@
 // the one of walls, k_n = π E_p R. Then each element adds what its structures put on it, in
 // structure order, and one workgroup per structure sums the structure load in a fixed tree.
 //
-// Layout: common.wgsl (HEADER and its fields).
+// Layout: common.wgsl (HEADER and its fields, OUTPUT per candidate).
 
-// Per candidate: force (3), torque on the element (3), moment on the structure (3), normal
-// force, in contact (0 or 1), panel (the deepest triangle), the elastic energy the contact
-// holds, what its dashpot, sliding and crushing took over the step, and the work the
-// structure did on the element over the step (F · V_s Δt), J.
-const OUTPUT: u32 = 17u;
 const MAX_FEATURES: u32 = 32u;
 
 const FACE: u32 = 0u;
@@ -328,7 +323,7 @@ fn apply_structures(i: u32) -> Booking {
         let k = candidate_of(s, i);
         if k != NONE {
             let o = header(s, H_OUTPUT) + OUTPUT * k;
-            if mesh_dyn[o + 10u] != 0.0lf {
+            if mesh_dyn[o + O_IN_CONTACT] != 0.0lf {
                 f = f + Vec3(mesh_dyn[o], mesh_dyn[o + 1u], mesh_dyn[o + 2u]);
                 t = t + Vec3(mesh_dyn[o + 3u], mesh_dyn[o + 4u], mesh_dyn[o + 5u]);
                 touched = true;
@@ -366,7 +361,7 @@ fn mesh_load(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id
         let end = min(n, (lane + 1u) * per);
         for (var k = lane * per; k < end; k++) {
             let o = header(s, H_OUTPUT) + OUTPUT * k;
-            if mesh_dyn[o + 10u] != 0.0lf {
+            if mesh_dyn[o + O_IN_CONTACT] != 0.0lf {
                 for (var c = 0u; c < 3u; c++) {
                     sum[c] = sum[c] - mesh_dyn[o + c];
                     sum[3u + c] = sum[3u + c] + mesh_dyn[o + 6u + c];

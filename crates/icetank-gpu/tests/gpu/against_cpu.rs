@@ -317,14 +317,18 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
         "the lazy stepper reads back less by at least {left_on_device} bytes: {t_lazy:?} against {t_whole:?}"
     );
     assert_ne!(a.particles.forces, b.particles.forces, "the forces stayed on the device");
-    // What the energy balance reads comes back alone.
-    lazy.sync_energy(&mut a).unwrap();
-    for k in 0..a.bonds.len() {
-        assert_eq!(a.bonds.states.get(k), b.bonds.states.get(k), "bond {k}");
-    }
+    // The energy balance is summed on the device: only the ledger and the three sums come back.
+    let before = lazy.traffic();
+    let held = lazy.energy_state(&mut a).unwrap();
+    let down = lazy.traffic().downloaded - before.downloaded;
+    assert!(down <= 80, "the energy balance brings back {down} bytes");
     assert_eq!(a.energy, b.energy, "the energy ledger comes back for the energy balance");
-    assert_eq!(a.energy_state(), b.energy_state());
-    assert_ne!(a.particles.forces, b.particles.forces, "the forces are not part of it");
+    let on_host = b.energy_state();
+    eprintln!("energy held, host against device (J): {on_host:?} / {held:?}");
+    harness::assert_energy_close(held, on_host, "the lazy stepper's");
+    assert!(held.kinetic > 0.0 && held.elastic > 0.0, "the towed sheet moves and is strained: {held:?}");
+    assert_eq!(lazy.energy_state(&mut a).unwrap(), held, "the device sums in a fixed order");
+    assert_ne!(a.particles.forces, b.particles.forces, "the forces stayed on the device");
     lazy.sync(&mut a).unwrap();
     assert_eq!(a.particles.forces, b.particles.forces);
     assert_eq!(a.particles.torques, b.particles.torques);

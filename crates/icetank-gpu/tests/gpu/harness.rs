@@ -4,6 +4,7 @@
 //! missing adapter a failure.
 
 use icetank_core::World;
+use icetank_core::energy::EnergyState;
 use icetank_core::stepper::{CpuStepper, Stepper};
 use icetank_gpu::{Gpu, GpuStepper};
 
@@ -29,12 +30,24 @@ pub fn steppers() -> Vec<Box<dyn Stepper>> {
     all
 }
 
-/// Runs `steps` steps, in pieces of `every` as a recorder would.
+/// Runs `steps` steps, in pieces of `every` as a recorder would. At the end the energy the
+/// stepper sums (on its device, for the GPU) is the reference sum of the world it brought back.
 pub fn run(stepper: &mut dyn Stepper, w: &mut World, steps: u64, every: u64) {
     let mut done = 0;
     while done < steps {
         let n = every.min(steps - done);
         stepper.advance(w, n, &mut []).unwrap_or_else(|e| panic!("{}: {e}", stepper.backend()));
         done += n;
+    }
+    let held = stepper.energy_state(w).unwrap_or_else(|e| panic!("{}: {e}", stepper.backend()));
+    assert_energy_close(held, w.energy_state(), stepper.backend());
+}
+
+/// Two sums of the energy held agree to rounding: each part within 1e-12 of the largest.
+pub fn assert_energy_close(a: EnergyState, b: EnergyState, what: &str) {
+    let parts = |e: EnergyState| [e.kinetic, e.elastic, e.potential];
+    let scale = parts(b).into_iter().map(f64::abs).fold(f64::MIN_POSITIVE, f64::max);
+    for ((name, x), y) in ["kinetic", "elastic", "potential"].into_iter().zip(parts(a)).zip(parts(b)) {
+        assert!((x - y).abs() <= 1e-12 * scale, "{what} {name} energy: {x:e} J against {y:e} J");
     }
 }
