@@ -49,4 +49,4 @@ pub mod water;
 pub mod world;
 
 pub use math::{Real, Vec3};
-pub use world::{ContactMaterial, EngineError, Phase, Plane, World, WorldParameters};
+pub use world::{ContactMaterial, EngineError, MotionExtremes, Phase, Plane, StateSummary, World, WorldParameters};

@@ -2,12 +2,12 @@
 //! structure, and a [`Stepper`] advances it. [`CpuStepper`] is the reference: it calls
 //! [`World::step`]. Other backends (the GPU one in the `icetank-gpu` crate) keep a copy of the
 //! state on their device and leave the world exactly as the steps left it whenever `advance`
-//! returns; a caller that asks for less traffic ([`Stepper::set_lazy`]) gets the motion back
-//! after each `advance` and the rest on [`Stepper::sync`].
+//! returns; a caller that asks for less traffic ([`Stepper::set_lazy`]) gets the state back on
+//! [`Stepper::sync`], and the energy and the extremes it samples through the stepper.
 
 use crate::energy::EnergyState;
 use crate::math::Vec3;
-use crate::world::{EngineError, World};
+use crate::world::{EngineError, MotionExtremes, World};
 
 /// Why a stepper could not advance the world.
 #[derive(Debug, thiserror::Error)]
@@ -48,10 +48,13 @@ pub trait Stepper {
     fn advance(&mut self, world: &mut World, steps: u64, loads: &mut [LoadSums]) -> Result<(), StepperError>;
 
     /// With `lazy`, `advance` may leave on the device all but the world's time, steps,
-    /// structures, bond-failure log, particle positions, velocities and spins, and the
-    /// contacts' history: forces, bond state and outputs, wall springs and mesh contacts are
-    /// brought back by [`Stepper::sync`]. For a caller that reads them only now and then (the
-    /// run loop: at samples, frames and checkpoints).
+    /// structures, structure loads, bond-failure log and guard record: the motion, forces,
+    /// bond and contact state and outputs, wall springs and mesh contacts are brought back by
+    /// [`Stepper::sync`]. The guards still run at the end of each `advance` (on a
+    /// [`crate::StateSummary`] the device sums; where one would trip, the state comes back
+    /// and [`World::check_guards`] names the element). For a caller that reads the state only
+    /// now and then (the run loop: the energy and extremes at samples and chunks through the
+    /// stepper, the rest at frames and checkpoints).
     fn set_lazy(&mut self, _lazy: bool) {}
 
     /// Brings every part of `world` up to date with the stepper's state.
@@ -66,6 +69,13 @@ pub trait Stepper {
     fn energy_state(&mut self, world: &mut World) -> Result<EnergyState, StepperError> {
         self.sync(world)?;
         Ok(world.energy_state())
+    }
+
+    /// The fastest and the highest free element now ([`World::motion_extremes`]): a stepper
+    /// that keeps the state on its device finds them there.
+    fn motion_extremes(&mut self, world: &mut World) -> Result<MotionExtremes, StepperError> {
+        self.sync(world)?;
+        Ok(world.motion_extremes())
     }
 
     /// Says that the caller changed `world` since the last `advance` (a stepper that keeps the

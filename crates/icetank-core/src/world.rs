@@ -106,6 +106,35 @@ impl Default for WorldParameters {
     }
 }
 
+/// What the guards ([`World::check_guards`]) and the recorders' extremes read of the state,
+/// summed over the elements: a stepper that keeps the state on its device sums it there and
+/// brings back this instead of the motion ([`World::state_summary`] is the reference).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StateSummary {
+    /// Every position, velocity and spin is finite.
+    pub all_finite: bool,
+    /// The largest overlap of a sphere–sphere contact's spring (its overlap less its crushed
+    /// depth) over the smaller radius, 0 when none overlaps.
+    pub worst_overlap: Real,
+    /// The box of all positions, m.
+    pub lower: Vec3,
+    pub upper: Vec3,
+    /// Kinetic energy of the free elements, J, and their mass, kg.
+    pub kinetic: Real,
+    pub free_mass: Real,
+    pub extremes: MotionExtremes,
+}
+
+/// The fastest free element and the highest above the water (above z = 0 without water).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MotionExtremes {
+    /// Speed, m/s, and slot of the fastest free element (the first of equals); none without
+    /// free elements.
+    pub fastest: Option<(Real, usize)>,
+    /// Height above the water level, m, and slot of the highest free element.
+    pub highest: Option<(Real, usize)>,
+}
+
 /// A run stopped because the state is no longer physical.
 #[derive(Clone, Debug, PartialEq, thiserror::Error, Serialize, Deserialize)]
 pub enum EngineError {
@@ -348,14 +377,22 @@ impl World {
         (energy, mass)
     }
 
+    /// Whether free elements of mass `mass` (kg) holding kinetic energy `energy` (J) have
+    /// jumped: grown by more than `max_energy_growth` since the last check, measured from at
+    /// least the floor energy.
+    fn energy_jumps(&self, energy: Real, mass: Real) -> bool {
+        let floor = 0.5 * mass * self.params.energy_floor_speed * self.params.energy_floor_speed;
+        energy > self.params.max_energy_growth * self.guard_energy.0.max(floor)
+    }
+
     /// Energy-jump guard: the free elements' kinetic energy may not grow by more than
     /// `max_energy_growth` between two checks (measured from at least the floor energy).
     fn check_energy(&mut self) -> Result<(), EngineError> {
         let (energy, mass) = self.free_kinetic_energy();
+        let jumped = self.energy_jumps(energy, mass);
         let (before, since) = self.guard_energy;
         self.guard_energy = (energy, self.steps);
-        let floor = 0.5 * mass * self.params.energy_floor_speed * self.params.energy_floor_speed;
-        if energy <= self.params.max_energy_growth * before.max(floor) {
+        if !jumped {
             return Ok(());
         }
         let p = &self.particles;
@@ -375,6 +412,60 @@ impl World {
             dt: self.params.dt,
             dt_critical: self.critical_time_step(),
         })
+    }
+
+    /// What the guards and the recorders read of the state, as [`StateSummary`] defines it:
+    /// the reference for a stepper that sums it on its own device.
+    pub fn state_summary(&self) -> StateSummary {
+        let p = &self.particles;
+        let c = &self.neighbours.contacts;
+        let all_finite = (0..p.len())
+            .all(|i| p.positions[i].is_finite() && p.velocities[i].is_finite() && p.angular_velocities[i].is_finite());
+        let worst_overlap = (0..c.len()).fold(0.0, |worst: Real, k| {
+            let (i, j) = (c.a[k] as usize, c.b[k] as usize);
+            if p.kinds[i] == ParticleKind::Crushed || p.kinds[j] == ParticleKind::Crushed {
+                return worst;
+            }
+            let overlap = p.radii[i] + p.radii[j] - p.positions[i].distance(p.positions[j]) - c.crushed[k];
+            worst.max(overlap / p.radii[i].min(p.radii[j]))
+        });
+        let lower = p.positions.iter().fold(Vec3::splat(Real::MAX), |m, x| m.min(*x));
+        let upper = p.positions.iter().fold(Vec3::splat(-Real::MAX), |m, x| m.max(*x));
+        let (kinetic, free_mass) = self.free_kinetic_energy();
+        StateSummary { all_finite, worst_overlap, lower, upper, kinetic, free_mass, extremes: self.motion_extremes() }
+    }
+
+    /// The guards of [`World::check_guards`] on a summary of the state: true when they pass,
+    /// and the energy guard then records the summary's kinetic energy for its next check. False
+    /// when one of them would stop the run: the caller then brings the state home and runs
+    /// [`World::check_guards`], which names the element.
+    pub fn guards_pass(&mut self, s: &StateSummary) -> bool {
+        let inside = self.params.bounds.is_none_or(|(lo, hi)| s.lower.cmpge(lo).all() && s.upper.cmple(hi).all());
+        let pass = s.all_finite
+            && s.worst_overlap <= self.params.max_overlap
+            && inside
+            && !self.energy_jumps(s.kinetic, s.free_mass);
+        if pass {
+            self.guard_energy = (s.kinetic, self.steps);
+        }
+        pass
+    }
+
+    /// The fastest free element and the highest above the water now.
+    pub fn motion_extremes(&self) -> MotionExtremes {
+        let p = &self.particles;
+        let level = self.water.map_or(0.0, |w| w.level);
+        let mut seen = MotionExtremes::default();
+        for i in (0..p.len()).filter(|&i| p.kinds[i] == ParticleKind::Free) {
+            let (speed, height) = (p.velocities[i].length(), p.positions[i].z - level);
+            if seen.fastest.is_none_or(|(v, _)| speed > v) {
+                seen.fastest = Some((speed, i));
+            }
+            if seen.highest.is_none_or(|(z, _)| height > z) {
+                seen.highest = Some((height, i));
+            }
+        }
+        seen
     }
 
     /// Runs one phase of the step on the current state (for kernel benchmarks).

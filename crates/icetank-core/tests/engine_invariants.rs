@@ -159,6 +159,56 @@ fn guards_stop_on_non_finite_state_escape_and_overlap() {
     assert!(err.to_string().contains("critical estimate"));
 }
 
+/// The guards on a summary of the state (what a GPU sums: `World::guards_pass` on
+/// `World::state_summary`) pass exactly where the guards on the state pass, step by step,
+/// through an escape, a runaway overlap and an energy jump: each scenario passes at first and
+/// trips later.
+#[test]
+fn the_guards_on_a_summary_of_the_state_agree_with_the_guards_on_it() {
+    let agree = |w: &World| {
+        let (mut on_summary, mut on_state) = (w.clone(), w.clone());
+        let pass = on_summary.guards_pass(&w.state_summary());
+        assert_eq!(pass, on_state.check_guards().is_ok(), "step {}: {:?}", w.steps, on_state.check_guards());
+        pass
+    };
+    let escape = || {
+        let mut w = world(1e-5, Vec3::ZERO, 1e9, 0.2, 0.3);
+        w.params.bounds = Some((Vec3::splat(-1.0), Vec3::splat(1.0)));
+        let i = sphere(&mut w, Vec3::new(0.99, 0.0, 0.0), 0.01, ParticleKind::Free);
+        w.particles.velocities[i] = Vec3::new(100.0, 0.0, 0.0);
+        w
+    };
+    let overlap = || {
+        let mut w = world(1e-4, Vec3::ZERO, 1e9, 0.2, 0.3);
+        let a = sphere(&mut w, Vec3::new(-0.0101, 0.0, 0.0), 0.01, ParticleKind::Prescribed);
+        let b = sphere(&mut w, Vec3::new(0.0101, 0.0, 0.0), 0.01, ParticleKind::Prescribed);
+        w.particles.velocities[a] = Vec3::new(20.0, 0.0, 0.0);
+        w.particles.velocities[b] = Vec3::new(-20.0, 0.0, 0.0);
+        w
+    };
+    let jump = || {
+        let r = 0.01;
+        let mut w = world(1e-5, Vec3::new(0.0, 0.0, -9.81), 1e12, 0.3, 0.5);
+        let a = sphere(&mut w, Vec3::ZERO, r, ParticleKind::Free);
+        let b = sphere(&mut w, Vec3::new(2.0 * r, 0.0, 0.0), r, ParticleKind::Free);
+        w.bonds.push(a as u32, b as u32, 2.0 * r);
+        w.particles.velocities[b] = Vec3::new(0.01, 0.0, 0.0);
+        w.params.dt = 3.0 * w.critical_time_step();
+        w
+    };
+    for (what, build) in [("escape", &escape as &dyn Fn() -> World), ("overlap", &overlap), ("energy jump", &jump)] {
+        let mut w = build();
+        w.params.guard_every = u64::MAX;
+        w.prepare();
+        assert!(agree(&w), "{what}: the guards pass at the start");
+        let tripped = (0..5_000).find(|_| {
+            w.step().unwrap();
+            !agree(&w)
+        });
+        assert!(tripped.is_some(), "{what}: the guards trip within 5,000 steps");
+    }
+}
+
 /// A bonded pair stepped above its critical time step: the energy-jump guard stops the run
 /// while the state is still finite; the same pair at a fifth of the critical step, falling
 /// from rest under gravity, never trips it.

@@ -22,7 +22,7 @@ use icetank_core::math::GRAVITY;
 use icetank_core::particles::ParticleKind;
 use icetank_core::stepper::{LoadSums, Stepper, StepperError};
 use icetank_core::structures::{MeshForce, StructureLoad};
-use icetank_core::{Real, Vec3, World};
+use icetank_core::{MotionExtremes, Real, StateSummary, Vec3, World};
 use std::f64::consts::PI;
 
 /// Steps recorded into one submission at most: the host reads the control block once per
@@ -126,6 +126,8 @@ const SLOTS: usize = 31;
 /// Floats of the ledger's sums, of the energy held (HELD in common.wgsl) and of each of its
 /// partial sums, one per workgroup of the per-element passes (BOOKED).
 const BOOKED: usize = 7;
+/// Floats of the state summary of the guards (SUMMARY in common.wgsl).
+const SUMMARY: usize = 14;
 /// Floats per structure candidate in mesh_dyn: the history (4), then the output (OUTPUT in
 /// mesh.wgsl).
 const MESH_HISTORY: usize = 4;
@@ -149,9 +151,11 @@ enum Pass {
     SetReference,
     Held,
     HeldTotal,
+    Summarise,
+    SummaryTotal,
 }
 
-const PASSES: [(Pass, &str, &str); 15] = [
+const PASSES: [(Pass, &str, &str); 17] = [
     (Pass::KickDrift, "integrate", "kick_drift"),
     (Pass::Watch, "neighbours", "watch"),
     (Pass::Contacts, "contacts", "contacts"),
@@ -167,6 +171,8 @@ const PASSES: [(Pass, &str, &str); 15] = [
     (Pass::SetReference, "neighbours", "set_reference"),
     (Pass::Held, "energy", "held"),
     (Pass::HeldTotal, "energy", "held_total"),
+    (Pass::Summarise, "guards", "summarise"),
+    (Pass::SummaryTotal, "guards", "summary_total"),
 ];
 
 fn kernel_source(file: &str) -> String {
@@ -178,6 +184,7 @@ fn kernel_source(file: &str) -> String {
         "gather" => include_str!("kernels/gather.wgsl"),
         "mesh" => include_str!("kernels/mesh.wgsl"),
         "energy" => include_str!("kernels/energy.wgsl"),
+        "guards" => include_str!("kernels/guards.wgsl"),
         other => unreachable!("no kernel file {other}"),
     };
     format!("{}\n{}\n{}", include_str!("kernels/scalar.wgsl"), include_str!("kernels/common.wgsl"), body)
@@ -207,8 +214,12 @@ pub struct GpuStepper {
     /// The world (step, time and sizes) whose state the device holds, when it holds one: the
     /// next `advance` of that world then uploads nothing.
     resident: Option<Stamp>,
-    /// Whether `advance` brings back only the motion ([`MOTION`]); the rest waits for `sync`.
+    /// Whether `advance` leaves the state on the device (the guards read its summary); the
+    /// rest waits for `sync`.
     lazy: bool,
+    /// The device's summary of the state at the end of the last lazy `advance`, and the
+    /// world it belongs to.
+    summary: Option<(Stamp, StateSummary)>,
     /// The world's other dynamic parts are older than the device's.
     stale: bool,
     /// The host rebuilt the lists from the device's positions: the next batch copies them
@@ -259,9 +270,6 @@ const DYNAMIC: [Slot; 10] = [
     Slot::MeshDyn,
     Slot::Ledger,
 ];
-/// What a lazy `advance` brings back: positions, velocities and spins (the guards, the
-/// recorders' extremes) and the contacts' history (the overlap guard reads the crushed depth).
-const MOTION: [Slot; 2] = [Slot::State, Slot::ContactHist];
 /// What a bond failure changes: the contact list and its length (in the parameters).
 const CONTACT_LIST: [Slot; 7] = [
     Slot::Params,
@@ -331,6 +339,7 @@ impl GpuStepper {
             failure_capacity: 0,
             resident: None,
             lazy: false,
+            summary: None,
             stale: false,
             reference_due: Default::default(),
             traffic: Default::default(),
@@ -353,6 +362,13 @@ impl GpuStepper {
     /// comes down and goes up at each rebuild), instead of the device: for comparisons.
     pub fn build_lists_on_host(&mut self, on_host: bool) {
         self.host_lists = on_host;
+    }
+
+    /// What the guards read of the device's state ([`StateSummary`], summed on the device as
+    /// a lazy `advance` sums it), for comparisons with [`World::state_summary`]. `world` is the
+    /// world the device holds.
+    pub fn state_summary(&self, world: &World) -> Result<StateSummary, StepperError> {
+        self.summary_on_device(world)
     }
 
     /// Bytes moved between host and device since the stepper was made.
@@ -797,20 +813,23 @@ impl GpuStepper {
             | Pass::Kick
             | Pass::CrushWatch
             | Pass::SetReference
-            | Pass::Held => z.particles,
+            | Pass::Held
+            | Pass::Summarise => z.particles,
             Pass::Contacts => z.contacts,
             Pass::Bonds => z.bonds,
             Pass::Mesh => z.candidates,
             Pass::MeshApply => z.particles * with_mesh as u32,
             Pass::MeshLoad => z.structures,
-            Pass::EndOfStep | Pass::LedgerTotal | Pass::HeldTotal => 1,
+            Pass::EndOfStep | Pass::LedgerTotal | Pass::HeldTotal | Pass::SummaryTotal => 1,
         };
         if items == 0 {
             return;
         }
         pass.set_pipeline(&self.pipelines[p as usize]);
         match p {
-            Pass::EndOfStep | Pass::LedgerTotal | Pass::HeldTotal => pass.dispatch_workgroups(1, 1, 1),
+            Pass::EndOfStep | Pass::LedgerTotal | Pass::HeldTotal | Pass::SummaryTotal => {
+                pass.dispatch_workgroups(1, 1, 1)
+            }
             Pass::MeshLoad => pass.dispatch_workgroups(items, 1, 1),
             _ => {
                 let (x, y) = groups(items as u64, WORKGROUP as u64);
@@ -819,21 +838,64 @@ impl GpuStepper {
         }
     }
 
-    /// The energy the free elements of the device's state hold (energy.wgsl `held`), and the
-    /// ledger, which goes into `world`: 80 bytes come down.
-    fn energy_on_device(&self, world: &mut World) -> Result<EnergyState, StepperError> {
+    /// Records and submits the listed passes, outside a batch of steps.
+    fn run_passes(&self, passes: &[Pass]) {
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             pass.set_bind_group(0, self.bind_group.as_ref(), &[]);
-            self.dispatch(&mut pass, Pass::Held);
-            self.dispatch(&mut pass, Pass::HeldTotal);
+            passes.iter().for_each(|&p| self.dispatch(&mut pass, p));
         }
         self.gpu.queue.submit([encoder.finish()]);
+    }
+
+    /// The energy the free elements of the device's state hold (energy.wgsl `held`), and the
+    /// ledger, which goes into `world`: 80 bytes come down.
+    fn energy_on_device(&self, world: &mut World) -> Result<EnergyState, StepperError> {
+        self.run_passes(&[Pass::Held, Pass::HeldTotal]);
         let got = self.read_ranges(&[(&self.buffers[Slot::Ledger as usize], 0, 8 * (BOOKED + 3))])?;
         let v: Vec<f64> = bytemuck::pod_collect_to_vec(&got[0]);
         write_back(world, Slot::Ledger, &got[0][..8 * BOOKED]);
         Ok(EnergyState { kinetic: v[BOOKED], elastic: v[BOOKED + 1], potential: v[BOOKED + 2] })
+    }
+
+    /// What the guards and the recorders' extremes read of the device's state (guards.wgsl):
+    /// 112 bytes come down.
+    fn summary_on_device(&self, world: &World) -> Result<StateSummary, StepperError> {
+        self.run_passes(&[Pass::Summarise, Pass::SummaryTotal]);
+        let at = 8 * BOOKED * (2 + world.particles.len().div_ceil(WORKGROUP as usize));
+        let got = self.read_ranges(&[(&self.buffers[Slot::Ledger as usize], at as u64, 8 * SUMMARY)])?;
+        let v: Vec<f64> = bytemuck::pod_collect_to_vec(&got[0]);
+        let slot = |x: f64| (x != u32::MAX as f64).then_some(x as usize);
+        Ok(StateSummary {
+            all_finite: v[0] == 1.0,
+            worst_overlap: v[1],
+            lower: Vec3::new(v[2], v[3], v[4]),
+            upper: Vec3::new(v[5], v[6], v[7]),
+            kinetic: v[8],
+            free_mass: v[9],
+            extremes: MotionExtremes {
+                fastest: slot(v[11]).map(|i| (v[10], i)),
+                highest: slot(v[13]).map(|i| (v[12], i)),
+            },
+        })
+    }
+
+    /// The guards World::step runs at every `guard_every`-th step: when lazy, on the device's
+    /// summary of the state; on the host where that says one would trip (and when not lazy),
+    /// so that the error names the element as the CPU's does.
+    fn check_guards(&mut self, world: &mut World) -> Result<(), StepperError> {
+        if self.lazy {
+            let s = self.summary_on_device(world)?;
+            self.summary = Some((stamp(world), s));
+            if world.guards_pass(&s) {
+                return Ok(());
+            }
+        }
+        self.download_all(world)?;
+        self.stale = false;
+        world.check_guards()?;
+        Ok(())
     }
 
     /// The failures of the step that just ended, in bond order, as the CPU's bond pass logs
@@ -959,8 +1021,11 @@ impl Stepper for GpuStepper {
         let mut done = 0;
         // The current step has had its opening (drift, structure motion) but not its forces.
         let mut resume = false;
+        let guard_every = world.params.guard_every.max(1);
         while done < steps {
-            let plan = plan(world, (steps - done).min(BATCH), resume);
+            // A batch ends at the next step the guards run at, as World::step runs them.
+            let to_guard = guard_every - world.steps % guard_every;
+            let plan = plan(world, (steps - done).min(BATCH).min(to_guard), resume);
             let (control, loads) = self.run_batch(plan.full, resume, plan.open_end, &plan.motion, &sums)?;
             let completed = control.step as u64;
             // Host-side structures follow the steps that ran (the resumed one moved already).
@@ -1030,10 +1095,11 @@ impl Stepper for GpuStepper {
                 }
                 other => return Err(device_error(format!("the control block reads halt = {other}"))),
             }
+            if completed > 0 && world.steps.is_multiple_of(guard_every) {
+                self.check_guards(world)?;
+            }
         }
-        if self.lazy {
-            self.download(world, &MOTION)?;
-        } else {
+        if !self.lazy && self.stale {
             self.download_all(world)?;
             self.stale = false;
         }
@@ -1047,7 +1113,6 @@ impl Stepper for GpuStepper {
                 contacts: l[13] as u32,
             };
         }
-        world.check_guards()?;
         self.resident = Some(stamp(world));
         Ok(())
     }
@@ -1062,6 +1127,16 @@ impl Stepper for GpuStepper {
             self.stale = false;
         }
         Ok(())
+    }
+
+    fn motion_extremes(&mut self, world: &mut World) -> Result<MotionExtremes, StepperError> {
+        if self.resident != Some(stamp(world)) {
+            return Ok(world.motion_extremes());
+        }
+        match self.summary {
+            Some((at, s)) if at == stamp(world) => Ok(s.extremes),
+            _ => Ok(self.summary_on_device(world)?.extremes),
+        }
     }
 
     fn energy_state(&mut self, world: &mut World) -> Result<EnergyState, StepperError> {
@@ -1427,8 +1502,10 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize) -> Vec<Vec<
             Slot::Ledger => {
                 let e = world.energy;
                 let sums = [e.work, e.bond_damping, e.contact_damping, e.friction, e.drag, e.fracture, e.crushing];
-                let held_and_partials = (1 + n.div_ceil(WORKGROUP as usize)) * BOOKED;
-                reals(sums.into_iter().chain(std::iter::repeat_n(0.0, held_and_partials)))
+                // The energy held, the bookings' partials, the state summary and its partials.
+                let groups = n.div_ceil(WORKGROUP as usize);
+                let rest = (1 + groups) * BOOKED + (1 + groups) * SUMMARY;
+                reals(sums.into_iter().chain(std::iter::repeat_n(0.0, rest)))
             }
         }
     };

@@ -5,7 +5,7 @@ use crate::error::IoError;
 use icetank_core::bonds::BondBreak;
 use icetank_core::energy::EnergyState;
 use icetank_core::stepper::LoadSums;
-use icetank_core::{Vec3, World};
+use icetank_core::{MotionExtremes, Vec3, World};
 use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, BufWriter, Seek, SeekFrom, Write};
@@ -214,18 +214,19 @@ pub struct Extreme {
 
 impl Extremes {
     /// Looks at every free element now (tow time `t`, water level `level`).
-    pub fn observe(&mut self, world: &World, t: f64, level: f64) {
-        let p = &world.particles;
-        let free = (0..p.len()).filter(|&i| p.kinds[i] == icetank_core::particles::ParticleKind::Free);
-        for i in free {
-            let speed = p.velocities[i].length();
-            if speed > self.max_speed.value {
-                self.max_speed = Extreme { value: speed, time_s: t, element: p.labels[i] };
-            }
-            let height = p.positions[i].z - level;
-            if height > self.max_height.value {
-                self.max_height = Extreme { value: height, time_s: t, element: p.labels[i] };
-            }
+    /// Takes in the extremes of the state at tow time `t` (`seen`, from the run's stepper:
+    /// [`icetank_core::stepper::Stepper::motion_extremes`]); `world` names the elements.
+    pub fn observe(&mut self, world: &World, seen: MotionExtremes, t: f64) {
+        let labels = &world.particles.labels;
+        if let Some((speed, i)) = seen.fastest
+            && speed > self.max_speed.value
+        {
+            self.max_speed = Extreme { value: speed, time_s: t, element: labels[i] };
+        }
+        if let Some((height, i)) = seen.highest
+            && height > self.max_height.value
+        {
+            self.max_height = Extreme { value: height, time_s: t, element: labels[i] };
         }
     }
 }

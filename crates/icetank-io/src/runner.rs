@@ -394,7 +394,6 @@ fn drive(
     let mut breaks = BreakRecorder::open(&dir.join("bond_breaks.csv"), state.break_rows)?;
     let mut energy = EnergyRecorder::open(&dir.join("energy.csv"), state.energy_rows, state.energy_reference)?;
     let mut extremes = state.extremes;
-    let level = world.water.map(|w| w.level).unwrap_or(0.0);
     let frame_times_done: Vec<f64> = (0..state.frames_written).map(|k| k as f64 * plan.frame_interval).collect();
     let mut frames = FrameRecorder::open(dir, frame_times_done)?;
     let snap_dir = dir.join("snapshots");
@@ -473,7 +472,8 @@ fn drive(
                 breaks.record(plan.settle, &new_breaks)?;
             }
             if world.steps.is_multiple_of(world.params.guard_every.max(1)) {
-                extremes.observe(world, t, level);
+                let seen = stepper.motion_extremes(world).map_err(RunError::from_stepper)?;
+                extremes.observe(world, seen, t);
             }
             let in_tow = t > -0.5 * dt;
             let next_frame = frames.times.len() as f64 * plan.frame_interval;
@@ -493,6 +493,7 @@ fn drive(
                 }
                 let s = loads.sums();
                 if !(s.force.is_finite() && s.moment.is_finite()) {
+                    stepper.sync(world).map_err(RunError::from_stepper)?;
                     world.check()?;
                     return Err(IoError::Other(format!(
                         "step {}: the structure load is not finite; the state is unstable (lower run.dt)",
@@ -577,7 +578,8 @@ fn drive(
         return Ok(RunOutcome::Interrupted { steps: world.steps });
     }
     let wall = wall_before + started.elapsed().as_secs_f64();
-    extremes.observe(world, world.time - plan.settle, level);
+    let seen = stepper.motion_extremes(world).map_err(RunError::from_stepper)?;
+    extremes.observe(world, seen, world.time - plan.settle);
     let held = stepper.energy_state(world).map_err(RunError::from_stepper)?;
     let budget = energy.balance(world, held).map(EnergySummary::from);
     let device = (stepper.backend(), stepper.device());

@@ -166,6 +166,14 @@ fn partial_at(g: u32) -> u32 {
     return BOOKED * (2u + g);
 }
 
+// After the bookings' partials, the state summary of the guards (guards.wgsl): SUMMARY floats
+// at summary_at(0), then workgroup g's partial at summary_at(1 + g).
+const SUMMARY: u32 = 14u;
+
+fn summary_at(k: u32) -> u32 {
+    return partial_at(booking_groups()) + SUMMARY * k;
+}
+
 // The booking kept in the ledger at `at` (the run's sums at 0, partial g at partial_at(g)).
 fn load_booking(at: u32) -> Booking {
     return Booking(

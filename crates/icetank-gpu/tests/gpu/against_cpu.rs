@@ -287,8 +287,9 @@ fn the_standard_problem_agrees_with_the_cpu_after_two_thousand_steps() {
     assert!((a[0].force - b[0].force).length() <= 1e-6 * a[0].force.length());
 }
 
-/// The run loop's stepper keeps the state on the device between advances and brings back only
-/// the motion (`set_lazy`), the rest on `sync`: the same bits as a stepper that brings back
+/// The run loop's stepper keeps the state on the device between advances (`set_lazy`): the
+/// guards and the extremes read the device's summary of it, the energy balance the device's
+/// sums, and the rest comes back on `sync`, with the same bits as a stepper that brings back
 /// everything, through candidate searches, list rebuilds and bond failures. A change the caller
 /// makes at the same step is taken up after `reload`, as a fresh stepper takes it.
 #[test]
@@ -301,22 +302,28 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
         lazy.advance(&mut a, 100, &mut la).unwrap();
         whole.advance(&mut b, 100, &mut lb).unwrap();
         assert_eq!(la, lb, "load sums at step {}", a.steps);
-        assert_eq!(a.particles.positions, b.particles.positions, "positions at step {}", a.steps);
-        assert_eq!(a.particles.velocities, b.particles.velocities);
         assert_eq!(a.broken, b.broken);
+        let (seen, expected) = (lazy.motion_extremes(&mut a).unwrap(), b.motion_extremes());
+        for (what, x, y) in [("fastest", seen.fastest, expected.fastest), ("highest", seen.highest, expected.highest)] {
+            let ((x, i), (y, j)) = (x.unwrap(), y.unwrap());
+            assert_eq!(i, j, "the {what} element at step {}", a.steps);
+            assert!((x - y).abs() <= 1e-12 * y.abs(), "the {what} element's value: {x:e} against {y:e}");
+        }
     }
     assert!(b.broken > 0 && b.neighbours.builds > 1, "failures and rebuilds happened");
     let (t_lazy, t_whole) = (lazy.traffic(), whole.traffic());
     eprintln!("12 advances of 100 steps: lazy {t_lazy:?}, whole {t_whole:?} bytes");
     assert_eq!(t_lazy.uploaded, t_whole.uploaded, "neither takes the state up again between advances");
-    // Each of the whole stepper's advances also brings back the forces (48 bytes an element),
-    // the bond state and outputs (56 + 48 a bond): the lazy one leaves them on the device.
-    let left_on_device = 12 * (48 * a.particles.len() + 104 * a.bonds.len()) as u64;
+    // Each of the whole stepper's advances also brings back the motion and forces (72 + 48
+    // bytes an element), the bond state and outputs (56 + 48 a bond): the lazy one leaves them
+    // on the device.
+    let left_on_device = 12 * (120 * a.particles.len() + 104 * a.bonds.len()) as u64;
     assert!(
         t_whole.downloaded - t_lazy.downloaded >= left_on_device,
         "the lazy stepper reads back less by at least {left_on_device} bytes: {t_lazy:?} against {t_whole:?}"
     );
     assert_ne!(a.particles.forces, b.particles.forces, "the forces stayed on the device");
+    assert_ne!(a.particles.velocities, b.particles.velocities, "the motion stayed on the device");
     // The energy balance is summed on the device: only the ledger and the three sums come back.
     let before = lazy.traffic();
     let held = lazy.energy_state(&mut a).unwrap();
@@ -330,6 +337,18 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
     assert_eq!(lazy.energy_state(&mut a).unwrap(), held, "the device sums in a fixed order");
     assert_ne!(a.particles.forces, b.particles.forces, "the forces stayed on the device");
     lazy.sync(&mut a).unwrap();
+    let (on_device, on_host) = (lazy.state_summary(&a).unwrap(), a.state_summary());
+    eprintln!("the guards' summary, device against host: {on_device:?} / {on_host:?}");
+    assert!(on_host.worst_overlap > 0.0 && on_host.all_finite, "spheres touch: {on_host:?}");
+    assert_eq!((on_device.all_finite, on_device.lower, on_device.upper), (true, on_host.lower, on_host.upper));
+    assert!((on_device.worst_overlap - on_host.worst_overlap).abs() <= 1e-12, "worst overlap");
+    assert!((on_device.kinetic - on_host.kinetic).abs() <= 1e-12 * on_host.kinetic, "kinetic energy");
+    assert!((on_device.free_mass - on_host.free_mass).abs() <= 1e-12 * on_host.free_mass, "free mass");
+    assert_eq!(on_device.extremes.fastest.map(|f| f.1), on_host.extremes.fastest.map(|f| f.1));
+    assert_eq!(on_device.extremes.highest, on_host.extremes.highest);
+    assert_eq!(a.particles.positions, b.particles.positions);
+    assert_eq!(a.particles.velocities, b.particles.velocities);
+    assert_eq!(a.particles.angular_velocities, b.particles.angular_velocities);
     assert_eq!(a.particles.forces, b.particles.forces);
     assert_eq!(a.particles.torques, b.particles.torques);
     for k in 0..a.bonds.len() {
@@ -351,6 +370,7 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
     let Some(mut fresh) = harness::gpu() else { return };
     lazy.advance(&mut a, 200, &mut []).unwrap();
     fresh.advance(&mut b, 200, &mut []).unwrap();
+    lazy.sync(&mut a).unwrap();
     assert_eq!(a.particles.positions, b.particles.positions, "after reload the change is taken up");
 }
 
@@ -434,6 +454,49 @@ fn the_device_builds_the_cpus_contact_lists_for_a_loose_heap() {
     assert_eq!(on_gpu.neighbours.contacts.a, by_host.neighbours.contacts.a);
     assert_eq!(on_gpu.neighbours.contacts.springs, by_host.neighbours.contacts.springs);
     assert_eq!(on_gpu.energy, by_host.energy);
+}
+
+/// The guards of a lazy GPU run (on the device's summary of the state) stop it at the step
+/// the CPU's stop it, with the CPU's message: an element that leaves the tank's bounds, and a
+/// sheet whose kinetic energy jumps; a calm heap passes them, and its extremes are the CPU's.
+#[test]
+fn the_guards_stop_a_lazy_gpu_run_where_they_stop_the_cpu() {
+    let Some(mut gpu) = harness::gpu() else { return };
+    gpu.set_lazy(true);
+    let escape = |w: &mut World| {
+        let top =
+            (0..w.particles.len()).max_by(|&i, &j| w.particles.positions[i].z.total_cmp(&w.particles.positions[j].z));
+        let top = top.unwrap();
+        let z = w.particles.positions[top].z;
+        w.params.bounds = Some((Vec3::splat(-1.0), Vec3::new(1.0, 1.0, z + 0.005)));
+        w.particles.velocities[top] = Vec3::new(0.0, 0.0, 10.0);
+    };
+    let jump = |w: &mut World| w.particles.velocities.iter_mut().for_each(|v| *v *= 20.0);
+    for (what, disturb) in
+        [("left the tank", &escape as &dyn Fn(&mut World)), ("kinetic energy of the ice jumped", &jump)]
+    {
+        let mut errors = Vec::new();
+        for stepper in [&mut CpuStepper as &mut dyn Stepper, &mut gpu] {
+            let mut w = loose_heap();
+            for _ in 0..2 {
+                stepper.advance(&mut w, 100, &mut []).unwrap();
+            }
+            let (seen, expected) = (stepper.motion_extremes(&mut w).unwrap(), {
+                stepper.sync(&mut w).unwrap();
+                w.motion_extremes()
+            });
+            assert_eq!(seen.fastest.map(|f| f.1), expected.fastest.map(|f| f.1), "{}", stepper.backend());
+            assert_eq!(seen.highest.map(|f| f.1), expected.highest.map(|f| f.1), "{}", stepper.backend());
+            disturb(&mut w);
+            stepper.reload();
+            let stopped = (0..10).find_map(|_| stepper.advance(&mut w, 100, &mut []).err());
+            let e = stopped.unwrap_or_else(|| panic!("{}: the {what} guard stops the run", stepper.backend()));
+            eprintln!("{}: {e}", stepper.backend());
+            errors.push(e.to_string());
+        }
+        assert!(errors[0].contains(what), "{what}: {}", errors[0]);
+        assert_eq!(errors[0], errors[1], "the same step, element and message on both backends");
+    }
 }
 
 /// A state that blows up is stopped at the step the CPU stops it, with the CPU's error: an
