@@ -34,6 +34,9 @@ const HALT_REBUILD: u32 = 1;
 /// A rebuild after an element moved 10 r_max, or to a non-finite position.
 const HALT_SUSPECT: u32 = 3;
 const HALT_EVENT: u32 = 2;
+/// Why a step halted with HALT_EVENT (bits of Control.pending): an element is to be crushed
+/// away (a bond failed is the other bit).
+const PENDING_CRUSH: u32 = 2;
 /// Floats per failure record (bonds.wgsl).
 const FAILURE_FIELDS: usize = 8;
 
@@ -233,6 +236,8 @@ pub struct GpuStepper {
     lists_bound: bool,
     /// Lists the device has built so far.
     device_builds: u64,
+    /// Times the whole state went up (the first upload, reorders, crushing, host checks).
+    whole_uploads: u64,
     /// Whether the host builds every list, as it did before the device could.
     host_lists: bool,
     /// The device's contact list (its pairs, its length, its incidence) is newer than the
@@ -346,6 +351,7 @@ impl GpuStepper {
             lists,
             lists_bound: false,
             device_builds: 0,
+            whole_uploads: 0,
             host_lists: false,
             list_stale: Default::default(),
             reference_stale: Default::default(),
@@ -356,6 +362,13 @@ impl GpuStepper {
     /// of the rebuilds that reorder the elements).
     pub fn device_builds(&self) -> u64 {
         self.device_builds
+    }
+
+    /// Times the whole state has gone up since the stepper was made: the first `advance`, and
+    /// each event the host handles with the whole state (a reorder, an element crushed away, a
+    /// rebuild after a suspect move, a world changed by the caller).
+    pub fn whole_uploads(&self) -> u64 {
+        self.whole_uploads
     }
 
     /// Has the host build every contact list from the device's positions (the whole state
@@ -658,6 +671,7 @@ impl GpuStepper {
 
     /// Writes every buffer from `world`.
     fn upload(&mut self, world: &World) -> Result<(), StepperError> {
+        self.whole_uploads += 1;
         let all: Vec<Slot> = (0..SLOTS).map(slot_of).collect();
         self.upload_slots(world, &all)
     }
@@ -1077,9 +1091,9 @@ impl Stepper for GpuStepper {
                     self.upload(world)?;
                     self.stale = false;
                 }
-                // Bonds failed and crushing is off: their pairs join the contact list, and only
-                // the contact list moves.
-                HALT_EVENT if world.material.crushing_strength.is_none() => {
+                // Bonds failed and no element is to be crushed away: their pairs join the
+                // contact list, and only the contact list moves.
+                HALT_EVENT if control.pending & PENDING_CRUSH == 0 => {
                     let pairs = self.take_failures(world, control.failures)?;
                     self.append_contacts(world, &pairs)?;
                 }

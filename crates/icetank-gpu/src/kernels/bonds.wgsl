@@ -98,7 +98,7 @@ fn bonds(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
             failures[f + 6u] = centre.y;
             failures[f + 7u] = centre.z;
         }
-        atomicStore(&ctl.pending, 1u);
+        atomicOr(&ctl.pending, PENDING_FAILURE);
         return;
     }
 

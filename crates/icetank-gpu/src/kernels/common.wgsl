@@ -59,6 +59,10 @@ struct Params {
     suspect_distance: Real,
 };
 
+// What the step that halts with HALT_EVENT holds for the host (bits of Control.pending).
+const PENDING_FAILURE: u32 = 1u; // a bond failed
+const PENDING_CRUSH: u32 = 2u; // an element is to be crushed away
+
 struct Control {
     halt: atomic<u32>,
     pending: atomic<u32>,

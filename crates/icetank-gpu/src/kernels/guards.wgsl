@@ -1,6 +1,7 @@
 // The guards' view of the state (icetank_core::StateSummary; World::check and the energy-jump
-// guard, SPEC §3), and the recorders' extremes, summed on the device at the end of a lazy
-// advance so that the motion need not come back: whether every position, velocity and spin is
+// guard, SPEC §6: a blow-up stops the run with a clear message), and the recorders' extremes,
+// summed on the device at every guard_every-th step of a lazy advance so that the motion need
+// not come back: whether every position, velocity and spin is
 // finite; the largest spring overlap of a sphere–sphere contact over the smaller radius (each
 // element its contacts as first element); the box of the positions; the free elements'
 // kinetic energy and mass; the fastest free element and the highest above the water (the

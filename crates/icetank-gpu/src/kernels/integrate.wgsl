@@ -65,12 +65,13 @@ fn crush_watch(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
         }
     }
     if depth >= 0.5lf * ri {
-        atomicStore(&ctl.pending, 1u);
+        atomicOr(&ctl.pending, PENDING_CRUSH);
     }
 }
 
 // One invocation: the step is over. A bond that failed in it, or an element crushed away,
-// stops the recording here, so that the host books it before the next step.
+// stops the recording here, so that the host books it before the next step; `pending` keeps
+// saying which (the host clears the control block before each batch).
 @compute @workgroup_size(1)
 fn end_of_step() {
     if halted() {
@@ -79,7 +80,6 @@ fn end_of_step() {
     clock[0] = clock[0] + params.dt;
     ctl.step = ctl.step + 1u;
     if atomicLoad(&ctl.pending) != 0u {
-        atomicStore(&ctl.pending, 0u);
         atomicStore(&ctl.halt, HALT_EVENT);
     }
 }

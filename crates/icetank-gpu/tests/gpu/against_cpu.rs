@@ -2,7 +2,7 @@
 
 use crate::harness;
 
-use icetank_core::bonds::BondParameters;
+use icetank_core::bonds::{BondParameters, BreakMode};
 use icetank_core::lattice::{add_bonded_sites, hcp_cells};
 use icetank_core::particles::{ParticleKind, ParticleSpec};
 use icetank_core::stepper::{CpuStepper, LoadSums, Stepper};
@@ -195,13 +195,22 @@ fn a_towed_cylinder_breaking_the_sheet_loads_alike_on_both_backends() {
 
 #[test]
 fn a_towed_cylinder_crushing_the_ice_crushes_the_same_elements_on_both_backends() {
-    let crushed = compare_towed_cylinder(Some(30e3));
+    let (crushed, _) = compare_towed_cylinder(Some(30e3));
     assert!(crushed > 0, "elements are crushed away");
 }
 
-/// 3,000 steps of the towed cylinder on both backends; returns the elements crushed away.
-fn compare_towed_cylinder(crushing_strength: Option<f64>) -> u64 {
-    let Some(mut gpu) = harness::gpu() else { return 1 };
+/// Ice ten times stronger in crushing: bonds fail in tension and shear around the elements the
+/// cylinder crushes away, and the steps where they fail move only their pairs.
+#[test]
+fn a_towed_cylinder_breaking_and_crushing_the_ice_breaks_and_crushes_alike_on_both_backends() {
+    let (crushed, failing) = compare_towed_cylinder(Some(300e3));
+    assert!(crushed > 0 && failing > 0, "elements are crushed away ({crushed}) and bonds fail ({failing} steps)");
+}
+
+/// 3,000 steps of the towed cylinder on both backends; returns the elements crushed away and
+/// the steps with bonds failing in tension or shear.
+fn compare_towed_cylinder(crushing_strength: Option<f64>) -> (u64, u64) {
+    let Some(mut gpu) = harness::gpu() else { return (1, 1) };
     let build = || {
         let mut w = towed_cylinder();
         w.material.crushing_strength = crushing_strength;
@@ -255,7 +264,20 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> u64 {
     busy.push(if crushing_strength.is_some() { "crushing" } else { "fracture" });
     ledgers_agree(&on_cpu, &on_gpu, &busy);
     eprintln!("crushed away: {:?}", on_cpu.crushed_away());
-    on_cpu.crushed_away().0
+    // A step whose bonds fail and where no element is crushed away moves only the failures'
+    // pairs, with crushing or without: the whole state goes up at the first advance, at each
+    // reorder and at each step that crushes elements away (at most one a crushed element).
+    let mut failing: Vec<u64> =
+        on_cpu.breaks.iter().filter(|b| b.mode != BreakMode::Crushing).map(|b| b.time.to_bits()).collect();
+    failing.dedup();
+    let (failing, crushed) = (failing.len() as u64, on_cpu.crushed_away().0);
+    let reorders = on_gpu.neighbours.builds - gpu.device_builds() - 1;
+    let uploads = gpu.whole_uploads();
+    eprintln!(
+        "{failing} steps with failures in tension or shear, {reorders} reorders: {uploads} uploads of the whole state"
+    );
+    assert!(uploads <= 1 + reorders + crushed, "failing bonds do not move the whole state: {uploads} uploads");
+    (crushed, failing)
 }
 
 #[test]
