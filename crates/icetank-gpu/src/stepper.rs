@@ -895,6 +895,38 @@ impl GpuStepper {
         })
     }
 
+    /// Crushes elements away on the host (World::crush_away) from what it reads: the motion,
+    /// the bonds' state, the contacts' and candidates' history and the ledger come down (the
+    /// host's bond flags are current); what it changed goes up, entry by entry: the crushed
+    /// elements' kind and motion, their bonds' flag and output, and the ledger's sums.
+    fn crush_on_host(&mut self, world: &mut World) -> Result<(), StepperError> {
+        self.download(world, &[Slot::State, Slot::BondState, Slot::ContactHist, Slot::MeshDyn, Slot::Ledger])?;
+        let kinds_before = world.particles.kinds.clone();
+        let intact_before = world.bonds.intact.clone();
+        world.crush_away();
+        let queue = &self.gpu.queue;
+        let write = |slot: Slot, at: usize, bytes: &[u8]| {
+            queue.write_buffer(&self.buffers[slot as usize], at as u64, bytes);
+            self.count(bytes.len() as u64, 0);
+        };
+        let kinds = &world.particles.kinds;
+        for i in (0..kinds.len()).filter(|&i| kinds[i] != kinds_before[i]) {
+            write(Slot::Kinds, 4 * i, bytemuck::bytes_of(&kind(kinds[i])));
+            let p = &world.particles;
+            let motion = reals(p.velocities[i].to_array().into_iter().chain(p.angular_velocities[i].to_array()));
+            write(Slot::State, 8 * (9 * i + 3), &motion);
+        }
+        let intact = &world.bonds.intact;
+        for k in (0..intact.len()).filter(|&k| intact[k] != intact_before[k]) {
+            write(Slot::BondIntact, 4 * k, bytemuck::bytes_of(&(intact[k] as u32)));
+            write(Slot::BondOut, 48 * k, &[0; 48]);
+        }
+        let e = world.energy;
+        let sums = [e.work, e.bond_damping, e.contact_damping, e.friction, e.drag, e.fracture, e.crushing];
+        write(Slot::Ledger, 0, bytemuck::cast_slice(&sums));
+        Ok(())
+    }
+
     /// The guards World::step runs at every `guard_every`-th step: when lazy, on the device's
     /// summary of the state; on the host where that says one would trip (and when not lazy),
     /// so that the error names the element as the CPU's does.
@@ -1097,15 +1129,15 @@ impl Stepper for GpuStepper {
                     let pairs = self.take_failures(world, control.failures)?;
                     self.append_contacts(world, &pairs)?;
                 }
+                // Elements are to be crushed away (and bonds may have failed): the failures'
+                // pairs join the contact list first, as World::step pushes them before it
+                // crushes.
                 HALT_EVENT => {
-                    self.download_all(world)?;
                     let pairs = self.take_failures(world, control.failures)?;
-                    let contacts = &mut world.neighbours.contacts;
-                    pairs.into_iter().for_each(|(a, b)| contacts.push_broken_bond(a, b));
-                    contacts.rebuild_incidence(world.particles.len());
-                    world.crush_away();
-                    self.upload(world)?;
-                    self.stale = false;
+                    if !pairs.is_empty() {
+                        self.append_contacts(world, &pairs)?;
+                    }
+                    self.crush_on_host(world)?;
                 }
                 other => return Err(device_error(format!("the control block reads halt = {other}"))),
             }
@@ -1219,6 +1251,16 @@ fn slot_of(k: usize) -> Slot {
         BondEnergy,
         Ledger,
     ][k]
+}
+
+/// An element's kind as common.wgsl numbers it (FREE, CLAMPED, PRESCRIBED, CRUSHED).
+fn kind(k: ParticleKind) -> u32 {
+    match k {
+        ParticleKind::Free => 0,
+        ParticleKind::Clamped => 1,
+        ParticleKind::Prescribed => 2,
+        ParticleKind::Crushed => 3,
+    }
 }
 
 /// Buffer sizes are multiples of 16 bytes, and never zero (an empty array still binds).
@@ -1445,12 +1487,6 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize) -> Vec<Vec<
         water_drag_v: water.map_or(0.0, |w| -0.5 * w.density * w.drag_vertical),
         water_drag_r: water.map_or(0.0, |w| -0.5 * w.drag_rotational * w.density),
         suspect_distance: 10.0 * p.radii.iter().cloned().fold(0.0, f64::max),
-    };
-    let kind = |k: ParticleKind| match k {
-        ParticleKind::Free => 0,
-        ParticleKind::Clamped => 1,
-        ParticleKind::Prescribed => 2,
-        ParticleKind::Crushed => 3,
     };
     let pair = |a: &[u32], b: &[u32]| words(a.iter().zip(b).flat_map(|(&x, &y)| [x, y]));
     let outputs =

@@ -239,8 +239,8 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> (u64, u64) {
     // positions the device takes after each rebuild are the host's.
     assert_eq!(on_cpu.neighbours.builds, on_gpu.neighbours.builds, "neighbour builds");
     eprintln!("{} of the {} lists built on the device", gpu.device_builds(), on_gpu.neighbours.builds);
-    // Crushing reloads the whole state at each element crushed away, and this run's lists
-    // are built once; the breaking run rebuilds them on the device.
+    // The crushing run's lists are built once (nothing moves half the skin); the breaking
+    // run rebuilds them on the device.
     assert!(crushing_strength.is_some() || gpu.device_builds() > 0, "the device built lists");
     gpu.sync(&mut on_gpu).unwrap();
     let force_scale = on_cpu.particles.forces.iter().map(|f| f.length()).fold(0.0, f64::max);
@@ -264,9 +264,9 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> (u64, u64) {
     busy.push(if crushing_strength.is_some() { "crushing" } else { "fracture" });
     ledgers_agree(&on_cpu, &on_gpu, &busy);
     eprintln!("crushed away: {:?}", on_cpu.crushed_away());
-    // A step whose bonds fail and where no element is crushed away moves only the failures'
-    // pairs, with crushing or without: the whole state goes up at the first advance, at each
-    // reorder and at each step that crushes elements away (at most one a crushed element).
+    // A step whose bonds fail moves only the failures' pairs, with crushing or without, and
+    // one that crushes elements away only what the host reads for it and the entries it
+    // changed: the whole state goes up at the first advance and at each reorder.
     let mut failing: Vec<u64> =
         on_cpu.breaks.iter().filter(|b| b.mode != BreakMode::Crushing).map(|b| b.time.to_bits()).collect();
     failing.dedup();
@@ -276,7 +276,7 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> (u64, u64) {
     eprintln!(
         "{failing} steps with failures in tension or shear, {reorders} reorders: {uploads} uploads of the whole state"
     );
-    assert!(uploads <= 1 + reorders + crushed, "failing bonds do not move the whole state: {uploads} uploads");
+    assert!(uploads <= 1 + reorders, "failures and crushing do not move the whole state: {uploads} uploads");
     (crushed, failing)
 }
 
