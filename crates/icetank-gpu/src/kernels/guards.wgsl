@@ -6,7 +6,8 @@
 // element its contacts as first element); the box of the positions; the free elements'
 // kinetic energy and mass; the fastest free element and the highest above the water (the
 // first of equals). `summarise` reduces each workgroup's elements to its partial, eight by
-// eight, and summary_total the partials in order: a fixed tree, whatever the scheduling.
+// eight, and summary_total the partials in order: a fixed tree, whatever the scheduling. (The
+// tree is common.wgsl's `book` for a Summary instead of a Booking: WGSL has no generics.)
 
 struct Summary {
     finite: Real,
