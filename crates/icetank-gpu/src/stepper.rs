@@ -220,7 +220,7 @@ pub struct GpuStepper {
     /// Whether `advance` leaves the state on the device (the guards read its summary); the
     /// rest waits for `sync`.
     lazy: bool,
-    /// The device's summary of the state at the end of the last lazy `advance`, and the
+    /// The device's summary of the state at the last guard step of a lazy `advance`, and the
     /// world it belongs to.
     summary: Option<(Stamp, StateSummary)>,
     /// The world's other dynamic parts are older than the device's.
@@ -236,7 +236,7 @@ pub struct GpuStepper {
     lists_bound: bool,
     /// Lists the device has built so far.
     device_builds: u64,
-    /// Times the whole state went up (the first upload, reorders, crushing, host checks).
+    /// Times the whole state went up (the first upload, reorders, host checks).
     whole_uploads: u64,
     /// Whether the host builds every list, as it did before the device could.
     host_lists: bool,
@@ -365,8 +365,8 @@ impl GpuStepper {
     }
 
     /// Times the whole state has gone up since the stepper was made: the first `advance`, and
-    /// each event the host handles with the whole state (a reorder, an element crushed away, a
-    /// rebuild after a suspect move, a world changed by the caller).
+    /// each event the host handles with the whole state (a reorder, a rebuild after a suspect
+    /// move, a world changed by the caller).
     pub fn whole_uploads(&self) -> u64 {
         self.whole_uploads
     }
@@ -899,11 +899,15 @@ impl GpuStepper {
     /// the bonds' state, the contacts' and candidates' history and the ledger come down (the
     /// host's bond flags are current); what it changed goes up, entry by entry: the crushed
     /// elements' kind and motion, their bonds' flag and output, and the ledger's sums.
-    fn crush_on_host(&mut self, world: &mut World) -> Result<(), StepperError> {
+    /// `step_start` is the time the step began: World::step crushes before its clock moves on,
+    /// and the failures' records carry that time.
+    fn crush_on_host(&mut self, world: &mut World, step_start: f64) -> Result<(), StepperError> {
         self.download(world, &[Slot::State, Slot::BondState, Slot::ContactHist, Slot::MeshDyn, Slot::Ledger])?;
         let kinds_before = world.particles.kinds.clone();
         let intact_before = world.bonds.intact.clone();
+        let step_end = std::mem::replace(&mut world.time, step_start);
         world.crush_away();
+        world.time = step_end;
         let queue = &self.gpu.queue;
         let write = |slot: Slot, at: usize, bytes: &[u8]| {
             queue.write_buffer(&self.buffers[slot as usize], at as u64, bytes);
@@ -1075,11 +1079,14 @@ impl Stepper for GpuStepper {
             let (control, loads) = self.run_batch(plan.full, resume, plan.open_end, &plan.motion, &sums)?;
             let completed = control.step as u64;
             // Host-side structures follow the steps that ran (the resumed one moved already).
+            // The last step's start time is what its crushing records carry.
+            let mut last_start = world.time;
             for k in 0..completed {
                 if !(resume && k == 0) {
                     let t = world.time;
                     world.structures.iter_mut().for_each(|s| s.advance(t, world.params.dt));
                 }
+                last_start = world.time;
                 world.time += world.params.dt;
             }
             world.steps += completed;
@@ -1137,7 +1144,7 @@ impl Stepper for GpuStepper {
                     if !pairs.is_empty() {
                         self.append_contacts(world, &pairs)?;
                     }
-                    self.crush_on_host(world)?;
+                    self.crush_on_host(world, last_start)?;
                 }
                 other => return Err(device_error(format!("the control block reads halt = {other}"))),
             }

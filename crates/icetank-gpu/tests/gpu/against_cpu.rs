@@ -256,6 +256,13 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> (u64, u64) {
     assert!(moved <= 1e-9, "positions differ by {moved:.3e} m");
     assert_eq!(on_cpu.structures[0].position, on_gpu.structures[0].position);
     assert_eq!(on_cpu.crushed_away(), on_gpu.crushed_away());
+    // The failure records: the same bonds at the same steps, in the same order, those of the
+    // elements crushed away at the start of the step that crushed them, as World::step has it.
+    assert_eq!(on_cpu.breaks.len(), on_gpu.breaks.len());
+    for (a, b) in on_cpu.breaks.iter().zip(&on_gpu.breaks) {
+        assert_eq!((a.time, a.labels, a.mode), (b.time, b.labels, b.mode), "a failure record");
+        assert!(a.position.distance(b.position) <= 1e-9, "failure at {} m and {} m", a.position, b.position);
+    }
     let kinds = |w: &World| w.particles.kinds.clone();
     assert_eq!(kinds(&on_cpu), kinds(&on_gpu));
     // Where the ice crushes, the bonds go with the elements crushed away, and crushing books
