@@ -418,17 +418,9 @@ impl World {
     /// the reference for a stepper that sums it on its own device.
     pub fn state_summary(&self) -> StateSummary {
         let p = &self.particles;
-        let c = &self.neighbours.contacts;
         let all_finite = (0..p.len())
             .all(|i| p.positions[i].is_finite() && p.velocities[i].is_finite() && p.angular_velocities[i].is_finite());
-        let worst_overlap = (0..c.len()).fold(0.0, |worst: Real, k| {
-            let (i, j) = (c.a[k] as usize, c.b[k] as usize);
-            if p.kinds[i] == ParticleKind::Crushed || p.kinds[j] == ParticleKind::Crushed {
-                return worst;
-            }
-            let overlap = p.radii[i] + p.radii[j] - p.positions[i].distance(p.positions[j]) - c.crushed[k];
-            worst.max(overlap / p.radii[i].min(p.radii[j]))
-        });
+        let worst_overlap = self.worst_spring_overlap().0;
         let lower = p.positions.iter().fold(Vec3::splat(Real::MAX), |m, x| m.min(*x));
         let upper = p.positions.iter().fold(Vec3::splat(-Real::MAX), |m, x| m.max(*x));
         let (kinetic, free_mass) = self.free_kinetic_energy();
@@ -1023,20 +1015,7 @@ impl World {
             });
         }
         let c = &self.neighbours.contacts;
-        let mut worst = (0.0, 0usize);
-        for k in 0..c.len() {
-            let (i, j) = (c.a[k] as usize, c.b[k] as usize);
-            if p.kinds[i] == ParticleKind::Crushed || p.kinds[j] == ParticleKind::Crushed {
-                continue;
-            }
-            let rmin = p.radii[i].min(p.radii[j]);
-            // The spring's share of the overlap: crushed depth is ice that is gone, not a
-            // spring pressed too far.
-            let overlap = p.radii[i] + p.radii[j] - p.positions[i].distance(p.positions[j]) - c.crushed[k];
-            if overlap / rmin > worst.0 {
-                worst = (overlap / rmin, k);
-            }
-        }
+        let worst = self.worst_spring_overlap();
         if worst.0 > self.params.max_overlap {
             let k = worst.1;
             return Err(EngineError::Overlap {
@@ -1064,6 +1043,27 @@ impl World {
             });
         }
         Ok(())
+    }
+
+    /// The largest overlap of a sphere–sphere contact's spring over the smaller radius, and
+    /// the contact (the first of equals); (0, 0) when none overlaps. The spring's share of the
+    /// overlap: crushed depth is ice that is gone, not a spring pressed too far.
+    fn worst_spring_overlap(&self) -> (Real, usize) {
+        let p = &self.particles;
+        let c = &self.neighbours.contacts;
+        let mut worst = (0.0, 0usize);
+        for k in 0..c.len() {
+            let (i, j) = (c.a[k] as usize, c.b[k] as usize);
+            if p.kinds[i] == ParticleKind::Crushed || p.kinds[j] == ParticleKind::Crushed {
+                continue;
+            }
+            let rmin = p.radii[i].min(p.radii[j]);
+            let overlap = p.radii[i] + p.radii[j] - p.positions[i].distance(p.positions[j]) - c.crushed[k];
+            if overlap / rmin > worst.0 {
+                worst = (overlap / rmin, k);
+            }
+        }
+        worst
     }
 
     /// Kinetic energy plus the elastic energy stored in intact bonds, J (no gravity, contact
