@@ -49,4 +49,6 @@ pub mod water;
 pub mod world;
 
 pub use math::{Real, Vec3};
-pub use world::{ContactMaterial, EngineError, MotionExtremes, Phase, Plane, StateSummary, World, WorldParameters};
+pub use world::{
+    ContactMaterial, EngineError, MotionExtremes, Phase, Plane, Reordering, StateSummary, World, WorldParameters,
+};

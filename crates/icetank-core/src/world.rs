@@ -190,6 +190,17 @@ pub enum Phase {
 }
 
 /// Wall-clock time spent in each phase of the step.
+/// A renumbering of the particles by the locality reorder: new slot `k` holds the particle of
+/// old slot `order[k]`, `new_slot[old]` is the inverse, and new bond `k` is old bond
+/// `bond_order[k]`. The contacts and the structures' candidates keep their places; their slots
+/// follow `new_slot`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Reordering {
+    pub order: Vec<u32>,
+    pub new_slot: Vec<u32>,
+    pub bond_order: Vec<u32>,
+}
+
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PhaseTimes {
     pub neighbours: Duration,
@@ -554,7 +565,7 @@ impl World {
             self.check()?;
         }
         if self.reorder_due() {
-            self.reorder();
+            let _ = self.reorder();
         }
         self.rebuilds_since_reorder += 1;
         self.neighbours.rebuild(&self.particles, &self.bonds, &self.bond_incidence);
@@ -570,7 +581,7 @@ impl World {
     /// it also makes the rebuild's blow-up check, its grid (which the candidate search uses) and
     /// its reference positions. A rebuild that is due a reorder is the host's alone.
     pub fn record_rebuild(&mut self, positions_current: bool) -> Result<(), EngineError> {
-        debug_assert!(!self.reorder_due(), "a reordering rebuild runs on the host");
+        debug_assert!(!self.reorder_due(), "a reordering rebuild is recorded by record_reordering_rebuild");
         if positions_current {
             let moved = self.neighbours.max_displacement(&self.particles.positions);
             let r_max = self.particles.radii.iter().cloned().fold(0.0, f64::max);
@@ -580,12 +591,32 @@ impl World {
             self.neighbours.rebuild_grid(&self.particles);
             self.neighbours.reference.clone_from(&self.particles.positions);
         }
+        self.count_rebuild();
+        Ok(())
+    }
+
+    /// The host's part of a rebuild that is due a reorder, when a stepper's device holds the
+    /// state and builds the contact list ([`crate::stepper`]): with the host's positions the
+    /// device's, sorts the particles by cell as [`World::rebuild_neighbours`] does, renumbering
+    /// every slot of the host's copy (its older parts as well, so that they stay in step with
+    /// the device's), and counts the rebuild. Returns the renumbering for the device to follow.
+    /// The state is not checked for a blow-up: the caller's device found none, or the caller
+    /// runs [`World::rebuild_neighbours`] instead.
+    pub fn record_reordering_rebuild(&mut self) -> Reordering {
+        debug_assert!(self.reorder_due(), "record_rebuild records a rebuild that is not due a reorder");
+        let reordering = self.reorder();
+        self.neighbours.rebuild_grid(&self.particles);
+        self.neighbours.reference.clone_from(&self.particles.positions);
+        self.count_rebuild();
+        reordering
+    }
+
+    fn count_rebuild(&mut self) {
         self.rebuilds_since_reorder += 1;
         self.neighbours.builds += 1;
         for s in &mut self.structures {
             s.candidates.built_at = None;
         }
-        Ok(())
     }
 
     /// Finds the triangle candidates of every structure that has moved half the skin since
@@ -602,7 +633,7 @@ impl World {
     }
 
     /// Sorts particles by grid cell for memory locality and remaps every slot reference.
-    fn reorder(&mut self) {
+    fn reorder(&mut self) -> Reordering {
         let r_max = self.particles.radii.iter().cloned().fold(0.0, f64::max);
         let grid = CellGrid::build(&self.particles.positions, 2.0 * r_max + self.neighbours.skin);
         let order = cell_order(&grid, &self.particles.positions);
@@ -617,12 +648,13 @@ impl World {
             self.plane_springs =
                 order.iter().flat_map(|&o| old[o as usize * np..(o as usize + 1) * np].iter().copied()).collect();
         }
-        self.bonds.remap(&new_slot);
+        let bond_order = self.bonds.remap(&new_slot);
         self.bond_incidence = Incidence::build(self.particles.len(), &self.bonds.a, &self.bonds.b);
         self.neighbours.remap(&new_slot);
         for s in &mut self.structures {
             s.remap(&new_slot);
         }
+        Reordering { order, new_slot, bond_order }
     }
 
     fn compute_forces(&mut self) {

@@ -92,6 +92,61 @@ fn reference_state_carries_no_bond_force() {
     assert!(w.particles.forces.iter().all(|f| *f == Vec3::ZERO));
 }
 
+/// The host's part of a reordering rebuild for a stepper whose device builds the list
+/// (`World::record_reordering_rebuild`) renumbers the world as `World::rebuild_neighbours`
+/// does, and the renumbering it returns is the one it applied: what a device follows.
+#[test]
+fn a_reordering_rebuild_recorded_for_a_device_renumbers_the_world_as_the_rebuild_does() {
+    let mut w = sheet_world("");
+    w.run_steps(300).unwrap();
+    while !w.reorder_due() {
+        w.rebuild_neighbours().unwrap();
+    }
+    // Some of the history to carry: the contacts' springs and the bonds' state.
+    assert!(w.neighbours.contacts.springs.iter().any(|s| *s != Vec3::ZERO), "contacts hold springs");
+    let before = w.clone();
+    let mut on_host = w.clone();
+    on_host.rebuild_neighbours().unwrap();
+    let r = w.record_reordering_rebuild();
+    assert!(!w.reorder_due(), "the rebuild is counted");
+    assert_eq!(w.neighbours.builds, on_host.neighbours.builds, "builds counted");
+    // The orders are each other's inverse, and the world follows them.
+    let n = before.particles.len();
+    assert_ne!(r.order, (0..n as u32).collect::<Vec<u32>>(), "the sort moves elements");
+    for (k, &old) in r.order.iter().enumerate() {
+        assert_eq!(r.new_slot[old as usize], k as u32);
+        assert_eq!(w.particles.labels[k], before.particles.labels[old as usize]);
+        assert_eq!(w.particles.positions[k], before.particles.positions[old as usize]);
+        assert_eq!(w.particles.velocities[k], before.particles.velocities[old as usize]);
+    }
+    for (k, &old) in r.bond_order.iter().enumerate() {
+        let old = old as usize;
+        let (x, y) = (r.new_slot[before.bonds.a[old] as usize], r.new_slot[before.bonds.b[old] as usize]);
+        assert_eq!((w.bonds.a[k], w.bonds.b[k]), (x.min(y), x.max(y)));
+        assert_eq!(w.bonds.rest_lengths[k], before.bonds.rest_lengths[old]);
+        assert_eq!(w.bonds.intact[k], before.bonds.intact[old]);
+    }
+    // The contacts keep their places, with their elements' new slots.
+    let c = (&w.neighbours.contacts, &before.neighbours.contacts);
+    for k in 0..c.1.len() {
+        assert_eq!((c.0.a[k], c.0.b[k]), (r.new_slot[c.1.a[k] as usize], r.new_slot[c.1.b[k] as usize]));
+        assert_eq!(c.0.springs[k], c.1.springs[k]);
+    }
+    // The rebuild's renumbering is this one, and with the list built from it the world is
+    // the rebuilt one.
+    assert_eq!(w.particles.labels, on_host.particles.labels);
+    assert_eq!(w.bonds.a, on_host.bonds.a);
+    assert_eq!(w.bonds.states, on_host.bonds.states);
+    assert_eq!(w.bond_incidence.entries, on_host.bond_incidence.entries);
+    assert_eq!(w.neighbours.reference, on_host.neighbours.reference);
+    assert!(w.structures.iter().all(|s| s.candidates.built_at.is_none()), "the candidates are due a search");
+    let (particles, bonds, incidence) = (w.particles.clone(), w.bonds.clone(), w.bond_incidence.clone());
+    w.neighbours.rebuild(&particles, &bonds, &incidence);
+    assert_eq!(w.neighbours.contacts.a, on_host.neighbours.contacts.a);
+    assert_eq!(w.neighbours.contacts.b, on_host.neighbours.contacts.b);
+    assert_eq!(w.neighbours.contacts.springs, on_host.neighbours.contacts.springs);
+}
+
 #[test]
 fn struck_sheet_is_bit_identical_for_one_and_two_threads() {
     let run = |threads: usize| {

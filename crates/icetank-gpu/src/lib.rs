@@ -15,11 +15,13 @@
 //! (a cell sort over the elements' bounds, each element's pairs sorted, the tangential history
 //! carried over, the incidence binned and sorted: the CPU's list, pair for pair), and the
 //! incidence again when failed bonds join the contact list.
+//! The locality reorder (every `reorder_every` rebuilds) is shared: the host sorts its copy of
+//! the world by cell from the device's positions, and the device's buffers follow the order it
+//! sends.
 //! On the host, at events: a structure's new triangle candidates (when it has moved half the
 //! skin, and after each rebuild; the positions come down for it), the bookkeeping of a bond
-//! failure, the rebuilds that reorder the elements for locality (every `reorder_every`), and
-//! an element crushed away. The host acts with the CPU engine's own code and what it changed
-//! goes up again.
+//! failure, and an element crushed away. The host acts with the CPU engine's own code and what
+//! it changed goes up again.
 //!
 //! The energy budget is booked on the GPU too: each element books its share of the step
 //! (its bonds' and contacts' dashpots, sliding, crushing and fracture, its walls, water and
@@ -27,7 +29,8 @@
 //! which comes back with the rest of the state.
 //!
 //! ## Not yet on the GPU
-//! The structures' candidate search and the locality reorder: the host does them at events.
+//! The structures' candidate search and the removal of an element crushed away: the host does
+//! them at events.
 //!
 //! ## Determinism
 //! No floating-point atomics: every element gathers its own entries in a fixed order, bond
@@ -38,6 +41,7 @@
 
 pub mod device;
 mod lists;
+mod reorder;
 pub mod stepper;
 
 pub use device::{AdapterReport, Gpu, GpuError, adapters};

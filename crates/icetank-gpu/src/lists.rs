@@ -84,7 +84,8 @@ fn cell_cap(n: usize) -> usize {
     2 * n + 4096
 }
 
-fn pipelines(
+/// The pipelines of the `entries` of one kernel source, over one layout.
+pub(crate) fn pipelines(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
     source: String,
@@ -269,6 +270,14 @@ impl ListBuilder {
         self.dispatch(&mut pass, Pass::Scatter, n);
         self.dispatch(&mut pass, Pass::CountPairs, n);
         self.scan(&mut pass, 1);
+    }
+
+    /// A scratch buffer of at least `2 n` words that is free until the next
+    /// [`ListBuilder::record_counts`] (the cell counts, which it clears first), for the
+    /// reorder's columns.
+    pub fn column_scratch(&self) -> (&wgpu::Buffer, u64) {
+        let cells = &self.scratch().cells;
+        (cells, cells.size() / 4)
     }
 
     /// Where the new list's length lies: the pair starts' buffer, at this byte offset.

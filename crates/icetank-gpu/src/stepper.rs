@@ -5,15 +5,17 @@
 //! holds it (the world it left at the end of the last `advance`); batches of steps are
 //! recorded and submitted, each ending with a read of the small control block (how many
 //! steps ran, why the recording stopped); at an event the device rebuilds the contact list
-//! itself (lists.rs) unless the rebuild reorders the elements, and for the rest (candidates to
-//! find, a bond failed, a reorder, an element crushed away) what the host needs comes down, the
-//! host does what the CPU step would, and what it changed goes up again. The world's copy of
+//! itself (lists.rs), after renumbering its buffers in the order the host sorted the elements
+//! into when the rebuild reorders them (reorder.rs), and for the rest (candidates to find, a
+//! bond failed, an element crushed away) what the host needs comes down, the host does what
+//! the CPU step would, and what it changed goes up again. The world's copy of
 //! the contact list follows the device's at the next download of the contacts' history. At the
 //! end the dynamic state comes down (only the motion when lazy, the rest on `sync`) and the
 //! host runs the step's guards.
 
 use crate::device::{Gpu, WORKGROUP, groups, storage_layout};
 use crate::lists::{Grid, ListBuilder, StepBuffers};
+use crate::reorder::{Renumbering, Rows};
 use bytemuck::{Pod, Zeroable};
 use icetank_core::bonds::{BondBreak, BondOutput, BondState, BreakMode};
 use icetank_core::contact::damping_ratio_for_restitution;
@@ -236,6 +238,10 @@ pub struct GpuStepper {
     lists_bound: bool,
     /// Lists the device has built so far.
     device_builds: u64,
+    /// Renumbers the device's buffers at a locality reorder.
+    renumbering: Renumbering,
+    /// Locality reorders the device has followed so far.
+    device_reorders: u64,
     /// Times the whole state went up (the first upload, reorders, host checks).
     whole_uploads: u64,
     /// Whether the host builds every list, as it did before the device could.
@@ -331,6 +337,7 @@ impl GpuStepper {
             }));
         }
         let lists = ListBuilder::new(device, include_str!("kernels/scalar.wgsl"));
+        let renumbering = Renumbering::new(device, include_str!("kernels/scalar.wgsl"));
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(device_error(format!("a kernel did not build: {e}")));
         }
@@ -351,6 +358,8 @@ impl GpuStepper {
             lists,
             lists_bound: false,
             device_builds: 0,
+            renumbering,
+            device_reorders: 0,
             whole_uploads: 0,
             host_lists: false,
             list_stale: Default::default(),
@@ -359,14 +368,19 @@ impl GpuStepper {
     }
 
     /// Contact lists the device has built since the stepper was made (the host builds those
-    /// of the rebuilds that reorder the elements).
+    /// of the rebuilds after a suspect move, and all of them when told to).
     pub fn device_builds(&self) -> u64 {
         self.device_builds
     }
 
+    /// Locality reorders the device's buffers have followed since the stepper was made.
+    pub fn device_reorders(&self) -> u64 {
+        self.device_reorders
+    }
+
     /// Times the whole state has gone up since the stepper was made: the first `advance`, and
-    /// each event the host handles with the whole state (a reorder, a rebuild after a suspect
-    /// move, a world changed by the caller).
+    /// each event the host handles with the whole state (a rebuild after a suspect move, every
+    /// rebuild when the host builds the lists, a world changed by the caller).
     pub fn whole_uploads(&self) -> u64 {
         self.whole_uploads
     }
@@ -498,12 +512,121 @@ impl GpuStepper {
         self.count(8, 0);
     }
 
-    /// New lists without a reorder, built on the device from its positions (lists.rs), which
-    /// become the reference positions: the host learns only the list's length. With structures
-    /// the reference positions come down (24 bytes an element), for the candidate search on
-    /// the host's grid.
+    /// New lists, built on the device from its positions (lists.rs), which become the
+    /// reference positions: the host learns only the list's length. With structures the
+    /// positions come down (24 bytes an element), for the candidate search on the host's grid.
+    /// A rebuild that is due a reorder first renumbers the elements ([`Self::reorder`]).
     fn rebuild_on_device(&mut self, world: &mut World) -> Result<(), StepperError> {
         let with_structures = !world.structures.is_empty();
+        if world.reorder_due() {
+            self.reorder(world)?;
+            self.build_list(world)?;
+            if with_structures {
+                world.update_candidates();
+                self.upload_slots(world, &MESH)?;
+            }
+            self.reference_stale.set(false);
+            return Ok(());
+        }
+        self.build_list(world)?;
+        if with_structures {
+            self.download_positions(world, true)?;
+            world.record_rebuild(true)?;
+            world.update_candidates();
+            self.upload_slots(world, &MESH)?;
+        } else {
+            world.record_rebuild(false)?;
+        }
+        self.reference_stale.set(!with_structures);
+        Ok(())
+    }
+
+    /// Copies the device's positions into its reference positions (World::rebuild_neighbours).
+    fn set_reference(&self, encoder: &mut wgpu::CommandEncoder) {
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_bind_group(0, self.bind_group.as_ref(), &[]);
+        pass.set_pipeline(&self.pipelines[Pass::SetReference as usize]);
+        let (x, y) = groups(self.sizes.particles as u64, WORKGROUP as u64);
+        pass.dispatch_workgroups(x, y, 1);
+    }
+
+    /// Brings the device's reference positions down as the world's positions (24 bytes an
+    /// element; the rest of the host's state stays as old as it is between any two downloads
+    /// of a lazy run), with the structures' contact history when `mesh`.
+    fn download_positions(&self, world: &mut World, mesh: bool) -> Result<(), StepperError> {
+        let before = std::mem::take(&mut world.neighbours.reference);
+        let slots: &[Slot] = if mesh { &[Slot::Reference, Slot::MeshDyn] } else { &[Slot::Reference] };
+        self.download(world, slots)?;
+        world.particles.positions = std::mem::replace(&mut world.neighbours.reference, before);
+        Ok(())
+    }
+
+    /// The locality reorder of a rebuild (World::reorder): the positions come down, the host
+    /// sorts its copy of the world by cell ([`World::record_reordering_rebuild`]), and the
+    /// device's buffers follow its order (reorder.rs). Up go the orders (8 bytes an element,
+    /// 4 a bond) and the bonds' incidence, which the host built (4 bytes an element, 8 a bond).
+    /// The contacts keep their places: their pairs take the new slots and their incidence is
+    /// built again, so that the list built next carries their history.
+    fn reorder(&mut self, world: &mut World) -> Result<(), StepperError> {
+        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+        self.set_reference(&mut encoder);
+        self.gpu.queue.submit([encoder.finish()]);
+        self.download_positions(world, !world.structures.is_empty())?;
+        let r = world.record_reordering_rebuild();
+        self.upload_slots(world, &[Slot::BondIncStart, Slot::BondInc])?;
+        let orders = [("order", &r.order), ("new slots", &r.new_slot), ("bond order", &r.bond_order)];
+        let [order, new_slot, bond_order] = orders.map(|(label, words)| Renumbering::words(&self.gpu, label, words));
+        self.count(4 * (r.order.len() + r.new_slot.len() + r.bond_order.len()) as u64, 0);
+        self.bind_lists();
+        let (n, nb) = (world.particles.len() as u64, world.bonds.len() as u64);
+        let np = world.planes.len() as u32;
+        let b = |k: Slot| &self.buffers[k as usize];
+        let rows = |k: Slot, rows: u64, width: u32| Rows { data: b(k), rows, width };
+        // Every buffer of the elements follows, the loads too (the step the rebuild stopped
+        // resumes from its forces, which write them afresh), so that no buffer is left in the
+        // old order.
+        let element_rows = [
+            rows(Slot::State, n, 18),
+            rows(Slot::Load, n, 12),
+            rows(Slot::External, n, 6),
+            rows(Slot::Props, n, 8),
+            rows(Slot::Kinds, n, 1),
+            rows(Slot::PlaneSprings, n, 6 * np),
+        ];
+        let bond_rows = [
+            rows(Slot::BondPairs, nb, 2),
+            rows(Slot::BondRest, nb, 2),
+            rows(Slot::BondState, nb, 14),
+            rows(Slot::BondIntact, nb, 1),
+            rows(Slot::BondOut, nb, 12),
+        ];
+        // The bonds' energy bookings are written by the next step before it reads them.
+        let (bond_scratch, bond_words) = (b(Slot::BondEnergy), b(Slot::BondEnergy).size() / 4);
+        let (element_scratch, element_words) = self.lists.column_scratch();
+        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            let re = &self.renumbering;
+            for r in element_rows {
+                re.record_rows(&self.gpu, &mut pass, &order, r, element_scratch, element_words);
+            }
+            for r in bond_rows {
+                re.record_rows(&self.gpu, &mut pass, &bond_order, r, bond_scratch, bond_words);
+            }
+            re.record_pairs(&self.gpu, &mut pass, &new_slot, b(Slot::BondPairs), nb, true);
+            re.record_pairs(&self.gpu, &mut pass, &new_slot, b(Slot::ContactPairs), self.sizes.contacts as u64, false);
+        }
+        let contacts = self.sizes.contacts as usize;
+        self.lists.set_parameters(&self.gpu, grid_of(world), contacts);
+        self.lists.record_incidence(&mut encoder, n as usize, contacts);
+        self.gpu.queue.submit([encoder.finish()]);
+        self.device_reorders += 1;
+        Ok(())
+    }
+
+    /// Builds the contact list on the device from its positions and the old list's history,
+    /// and takes its positions as the reference positions.
+    fn build_list(&mut self, world: &World) -> Result<(), StepperError> {
         let (n, grid) = (world.particles.len(), grid_of(world));
         let submit = |gpu: &Gpu, encoder: wgpu::CommandEncoder| gpu.queue.submit([encoder.finish()]);
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
@@ -538,31 +661,12 @@ impl GpuStepper {
         let lists = &self.lists;
         lists.set_parameters(&self.gpu, grid, total as usize);
         lists.record_incidence(&mut encoder, n, total as usize);
-        {
-            let mut pass = encoder.begin_compute_pass(&Default::default());
-            pass.set_bind_group(0, self.bind_group.as_ref(), &[]);
-            pass.set_pipeline(&self.pipelines[Pass::SetReference as usize]);
-            let (x, y) = groups(n as u64, WORKGROUP as u64);
-            pass.dispatch_workgroups(x, y, 1);
-        }
+        self.set_reference(&mut encoder);
         submit(&self.gpu, encoder);
         self.sizes.contacts = total as u32;
         self.device_builds += 1;
         self.list_stale.set(true);
         self.reference_due.set(false);
-        if with_structures {
-            // Only the positions come down: the rest of the host's state is older, as it is
-            // between any two downloads of a lazy run.
-            let before = std::mem::take(&mut world.neighbours.reference);
-            self.download(world, &[Slot::Reference, Slot::MeshDyn])?;
-            world.particles.positions = std::mem::replace(&mut world.neighbours.reference, before);
-            world.record_rebuild(true)?;
-            world.update_candidates();
-            self.upload_slots(world, &MESH)?;
-        } else {
-            world.record_rebuild(false)?;
-        }
-        self.reference_stale.set(!with_structures);
         Ok(())
     }
 
@@ -1120,9 +1224,9 @@ impl Stepper for GpuStepper {
                 // New lists without a reorder: the positions and the contacts' history come
                 // down, the contact list and the candidates go up, and the device takes its
                 // positions as the reference positions.
-                HALT_REBUILD if !world.reorder_due() && !self.host_lists => self.rebuild_on_device(world)?,
-                // A reorder renumbers every slot, and a state that may have blown up is checked
-                // (World::rebuild_neighbours): the host does those, with the whole state.
+                HALT_REBUILD if !self.host_lists => self.rebuild_on_device(world)?,
+                // A state that may have blown up is checked (World::rebuild_neighbours): the
+                // host does that, with the whole state.
                 HALT_REBUILD | HALT_SUSPECT => {
                     self.download_all(world)?;
                     world.rebuild_neighbours()?;

@@ -271,19 +271,21 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> (u64, u64) {
     busy.push(if crushing_strength.is_some() { "crushing" } else { "fracture" });
     ledgers_agree(&on_cpu, &on_gpu, &busy);
     eprintln!("crushed away: {:?}", on_cpu.crushed_away());
-    // A step whose bonds fail moves only the failures' pairs, with crushing or without, and
-    // one that crushes elements away only what the host reads for it and the entries it
-    // changed: the whole state goes up at the first advance and at each reorder.
+    // A step whose bonds fail moves only the failures' pairs, with crushing or without, one
+    // that crushes elements away only what the host reads for it and the entries it changed,
+    // and a reorder only the orders: the whole state goes up at the first advance alone.
     let mut failing: Vec<u64> =
         on_cpu.breaks.iter().filter(|b| b.mode != BreakMode::Crushing).map(|b| b.time.to_bits()).collect();
     failing.dedup();
     let (failing, crushed) = (failing.len() as u64, on_cpu.crushed_away().0);
-    let reorders = on_gpu.neighbours.builds - gpu.device_builds() - 1;
-    let uploads = gpu.whole_uploads();
+    let (reorders, uploads) = (gpu.device_reorders(), gpu.whole_uploads());
     eprintln!(
-        "{failing} steps with failures in tension or shear, {reorders} reorders: {uploads} uploads of the whole state"
+        "{failing} steps with failures in tension or shear, {reorders} reorders on the device: {uploads} uploads of \
+         the whole state"
     );
-    assert!(uploads <= 1 + reorders, "failures and crushing do not move the whole state: {uploads} uploads");
+    // Every twentieth rebuild reorders (the first one, in World::prepare, is the host's).
+    assert_eq!(reorders, (on_gpu.neighbours.builds - 1) / 20, "the device follows every reorder");
+    assert_eq!(uploads, 1, "failures, crushing and reorders do not move the whole state");
     (crushed, failing)
 }
 
@@ -403,8 +405,9 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
     assert_eq!(a.particles.positions, b.particles.positions, "after reload the change is taken up");
 }
 
-/// Loose spheres of three sizes, thrown into a box with friction: no bonds, many contacts
-/// that slide and stick, and lists rebuilt every few dozen steps (a reorder every twentieth).
+/// Loose spheres of three sizes, thrown into a box with friction and pushed sideways each by a
+/// load of its own: no bonds, many contacts that slide and stick, and lists rebuilt every few
+/// dozen steps (a reorder every twentieth).
 fn loose_heap() -> World {
     let bonds = unbreakable_bonds(0.0);
     let material =
@@ -424,6 +427,10 @@ fn loose_heap() -> World {
                 let i = w.particles.push(spec);
                 let s = (k as f64 * 1.3).sin();
                 w.particles.velocities[i] = Vec3::new(0.3 * s, -0.25 * (k as f64 * 0.7).cos(), -0.2);
+                // An applied load of its own on each element, which follows it through the
+                // reorders: a fifth of its weight at most, sideways.
+                let weight = 920.0 * volume * 9.81;
+                w.particles.external_forces[i] = Vec3::new(0.2 * weight * s, 0.0, 0.0);
                 k += 1;
             }
         }
@@ -469,7 +476,7 @@ fn the_device_builds_the_cpus_contact_lists_for_a_loose_heap() {
     assert!(moved <= 1e-9, "positions differ by {moved:.3e} m");
     let force_scale = on_cpu.particles.forces.iter().map(|f| f.length()).fold(0.0, f64::max);
     lists_agree(&on_cpu, &on_gpu, force_scale, true);
-    ledgers_agree(&on_cpu, &on_gpu, &["contact damping", "friction"]);
+    ledgers_agree(&on_cpu, &on_gpu, &["work", "contact damping", "friction"]);
 
     let Some(mut host_built) = harness::gpu() else { return };
     host_built.build_lists_on_host(true);
@@ -478,6 +485,12 @@ fn the_device_builds_the_cpus_contact_lists_for_a_loose_heap() {
     harness::run(&mut host_built, &mut by_host, 3500, 100);
     assert_eq!(host_built.device_builds(), 0);
     assert!(on_gpu.neighbours.builds > 80, "{} lists", on_gpu.neighbours.builds);
+    // The device followed the reorders of the host's order (the host-built run reordered its
+    // copy of the world and uploaded it whole) and built every list.
+    assert!(gpu.device_reorders() >= 4, "{} reorders on the device", gpu.device_reorders());
+    assert_eq!(gpu.device_builds(), on_gpu.neighbours.builds - 1, "lists the device built");
+    assert_eq!(gpu.whole_uploads(), 1, "the whole state went up once");
+    assert_eq!(on_gpu.particles.labels, by_host.particles.labels, "the same order");
     assert_eq!(on_gpu.particles.positions, by_host.particles.positions, "device-built against host-built lists");
     assert_eq!(on_gpu.particles.angular_velocities, by_host.particles.angular_velocities);
     assert_eq!(on_gpu.neighbours.contacts.a, by_host.neighbours.contacts.a);
