@@ -210,6 +210,23 @@ pub struct Extreme {
     pub value: f64,
     pub time_s: f64,
     pub element: u32,
+    /// Whether an element has been seen: the first sets the extreme, whatever its value (the
+    /// highest element of a sheet whose centres all float below the water is below it). A
+    /// checkpoint written before this field had seen one.
+    #[serde(default = "seen_before")]
+    pub seen: bool,
+}
+
+fn seen_before() -> bool {
+    true
+}
+
+impl Extreme {
+    fn observe(&mut self, (value, slot): (f64, usize), t: f64, labels: &[u32]) {
+        if !self.seen || value > self.value {
+            *self = Extreme { value, time_s: t, element: labels[slot], seen: true };
+        }
+    }
 }
 
 impl Extremes {
@@ -218,15 +235,11 @@ impl Extremes {
     /// [`icetank_core::stepper::Stepper::motion_extremes`]); `world` names the elements.
     pub fn observe(&mut self, world: &World, seen: MotionExtremes, t: f64) {
         let labels = &world.particles.labels;
-        if let Some((speed, i)) = seen.fastest
-            && speed > self.max_speed.value
-        {
-            self.max_speed = Extreme { value: speed, time_s: t, element: labels[i] };
+        if let Some(fastest) = seen.fastest {
+            self.max_speed.observe(fastest, t, labels);
         }
-        if let Some((height, i)) = seen.highest
-            && height > self.max_height.value
-        {
-            self.max_height = Extreme { value: height, time_s: t, element: labels[i] };
+        if let Some(highest) = seen.highest {
+            self.max_height.observe(highest, t, labels);
         }
     }
 }
@@ -413,6 +426,32 @@ pub fn write_structure_vtu(path: &Path, world: &World) -> Result<(), IoError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A sheet whose centres all float below the water: its highest element is below it, the
+    /// first one seen at the highest, not element 0 at 0 m; the extremes move only upwards.
+    #[test]
+    fn the_highest_element_of_a_sheet_below_the_water_is_below_it() {
+        let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../cases/cssrc/202.toml");
+        let sets = ["ice.length=0.4".to_string(), "ice.width=0.4".to_string()];
+        let lc = crate::case::load_case(&case, Some("smoke"), &sets).unwrap();
+        let mut w = crate::build::build(&lc, false).unwrap().world;
+        let level = w.water.expect("the tank has water").level;
+        let top = w.particles.positions.iter().map(|p| p.z).fold(f64::MIN, f64::max);
+        // Sink the sheet so that every centre is 1 mm below the water at most.
+        let sink = top - level + 1e-3;
+        w.particles.positions.iter_mut().for_each(|p| p.z -= sink);
+        w.particles.labels.reverse();
+        let mut extremes = Extremes::default();
+        extremes.observe(&w, w.motion_extremes(), 0.5);
+        let h = extremes.max_height;
+        assert!((h.value + 1e-3).abs() < 1e-12, "the highest centre is 1 mm below the water: {} m", h.value);
+        let highest = w.motion_extremes().highest.unwrap().1;
+        assert_eq!((h.time_s, h.element), (0.5, w.particles.labels[highest]));
+        assert!(h.element != 0, "the highest element is named by its label");
+        w.particles.positions.iter_mut().for_each(|p| p.z -= 1.0);
+        extremes.observe(&w, w.motion_extremes(), 0.6);
+        assert_eq!(extremes.max_height, h, "a lower state leaves the extreme");
+    }
 
     #[test]
     fn compressed_frames_read_back_equal_and_smaller() {

@@ -762,7 +762,8 @@ fn summarise(
             crushed_mass_kg: world.crushed_away().1,
             crushing_strength_pa: world.material.crushing_strength,
             note: "over the free (unclamped) elements, sampled every 100 steps from the start of the run; \
-                   height of the element's centre above the still-water level; times are tow time"
+                   height of the element's centre above the still-water level (negative: every centre stayed below \
+                   it); times are tow time"
                 .into(),
         },
         units: "SI: m, kg, s, N, N·m, Pa; loads are the force and moment the ice exerts on the structure, moments about its reference point; times are tow time (0 at the start of the tow)".into(),
