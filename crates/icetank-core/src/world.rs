@@ -189,7 +189,6 @@ pub enum Phase {
     Mesh,
 }
 
-/// Wall-clock time spent in each phase of the step.
 /// A renumbering of the particles by the locality reorder: new slot `k` holds the particle of
 /// old slot `order[k]`, `new_slot[old]` is the inverse, and new bond `k` is old bond
 /// `bond_order[k]`. The contacts and the structures' candidates keep their places; their slots
@@ -201,6 +200,7 @@ pub struct Reordering {
     pub bond_order: Vec<u32>,
 }
 
+/// Wall-clock time spent in each phase of the step.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PhaseTimes {
     pub neighbours: Duration,
@@ -579,7 +579,8 @@ impl World {
     /// ([`crate::stepper`]): counts it as [`World::rebuild_neighbours`] does and invalidates the
     /// structures' candidates. When the host's positions are the device's (`positions_current`),
     /// it also makes the rebuild's blow-up check, its grid (which the candidate search uses) and
-    /// its reference positions. A rebuild that is due a reorder is the host's alone.
+    /// its reference positions. A rebuild that is due a reorder is recorded by
+    /// [`World::record_reordering_rebuild`].
     pub fn record_rebuild(&mut self, positions_current: bool) -> Result<(), EngineError> {
         debug_assert!(!self.reorder_due(), "a reordering rebuild is recorded by record_reordering_rebuild");
         if positions_current {
@@ -603,7 +604,7 @@ impl World {
     /// The state is not checked for a blow-up: the caller's device found none, or the caller
     /// runs [`World::rebuild_neighbours`] instead.
     pub fn record_reordering_rebuild(&mut self) -> Reordering {
-        debug_assert!(self.reorder_due(), "record_rebuild records a rebuild that is not due a reorder");
+        debug_assert!(self.reorder_due(), "a rebuild that is not due a reorder is recorded by record_rebuild");
         let reordering = self.reorder();
         self.neighbours.rebuild_grid(&self.particles);
         self.neighbours.reference.clone_from(&self.particles.positions);

@@ -4,7 +4,7 @@
 //! when failed bonds join the list. The builder owns its scratch buffers; the list itself lives
 //! in the step's buffers, which it binds beside them.
 
-use crate::device::{Gpu, WORKGROUP, groups, storage_layout};
+use crate::device::{Gpu, WORKGROUP, groups, storage_group, storage_layout};
 
 /// Counts each workgroup of the scan takes (SCAN_BLOCK in scan.wgsl).
 const SCAN_BLOCK: u64 = 1024;
@@ -191,28 +191,10 @@ impl ListBuilder {
             step.new_hist,
             &s.inc_fill,
         ];
-        let entries: Vec<wgpu::BindGroupEntry> = all
-            .iter()
-            .enumerate()
-            .map(|(k, b)| wgpu::BindGroupEntry { binding: k as u32, resource: b.as_entire_binding() })
-            .collect();
-        self.group = Some(device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("lists"),
-            layout: &self.layout,
-            entries: &entries,
-        }));
+        self.group = Some(storage_group(device, &self.layout, &all, "lists"));
         self.scan_groups = [&s.cells, &s.pair_start, &s.inc_fill]
             .into_iter()
-            .map(|data| {
-                device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("scan"),
-                    layout: &self.scan_layout,
-                    entries: &[
-                        wgpu::BindGroupEntry { binding: 0, resource: data.as_entire_binding() },
-                        wgpu::BindGroupEntry { binding: 1, resource: s.block_sums.as_entire_binding() },
-                    ],
-                })
-            })
+            .map(|data| storage_group(device, &self.scan_layout, &[data, &s.block_sums], "scan"))
             .collect();
     }
 

@@ -4,7 +4,7 @@
 //! through a scratch column the caller lends (a buffer that is free until the next rebuild), so
 //! the reorder needs no device memory of its own beyond the orders.
 
-use crate::device::{Gpu, WORKGROUP, groups, storage_layout};
+use crate::device::{Gpu, WORKGROUP, groups, storage_group, storage_layout};
 use crate::lists::pipelines;
 use wgpu::util::DeviceExt;
 
@@ -44,15 +44,6 @@ impl Renumbering {
         })
     }
 
-    fn group(&self, gpu: &Gpu, layout: &wgpu::BindGroupLayout, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
-        let entries: Vec<wgpu::BindGroupEntry> = buffers
-            .iter()
-            .enumerate()
-            .map(|(k, b)| wgpu::BindGroupEntry { binding: k as u32, resource: b.as_entire_binding() })
-            .collect();
-        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("reorder"), layout, entries: &entries })
-    }
-
     /// Records the rows of `rows` taking their new order (`order[k]`, the old row of new row
     /// k), a column at a time through `scratch`, whose first `scratch_words` words are free.
     pub fn record_rows(
@@ -77,7 +68,8 @@ impl Renumbering {
             for direction in [0, 1] {
                 let params = [rows.rows as u32, rows.width, first, words, direction];
                 let params = Self::words(gpu, "reorder parameters", &params);
-                let group = self.group(gpu, &self.column_layout, &[&params, order, rows.data, scratch]);
+                let group =
+                    storage_group(&gpu.device, &self.column_layout, &[&params, order, rows.data, scratch], "reorder");
                 pass.set_bind_group(0, Some(&group), &[]);
                 pass.dispatch_workgroups(x, y, 1);
             }
@@ -100,7 +92,7 @@ impl Renumbering {
             return;
         }
         let params = Self::words(gpu, "remap parameters", &[count as u32, ordered as u32, 0, 0]);
-        let group = self.group(gpu, &self.pair_layout, &[&params, new_slot, pairs]);
+        let group = storage_group(&gpu.device, &self.pair_layout, &[&params, new_slot, pairs], "remap");
         pass.set_bind_group(0, Some(&group), &[]);
         pass.set_pipeline(&self.remap);
         let (x, y) = groups(count, WORKGROUP as u64);

@@ -13,7 +13,7 @@
 //! end the dynamic state comes down (only the motion when lazy, the rest on `sync`) and the
 //! host runs the step's guards.
 
-use crate::device::{Gpu, WORKGROUP, groups, storage_layout};
+use crate::device::{Gpu, WORKGROUP, groups, storage_group, storage_layout};
 use crate::lists::{Grid, ListBuilder, StepBuffers};
 use crate::reorder::{Renumbering, Rows};
 use bytemuck::{Pod, Zeroable};
@@ -242,7 +242,7 @@ pub struct GpuStepper {
     renumbering: Renumbering,
     /// Locality reorders the device has followed so far.
     device_reorders: u64,
-    /// Times the whole state went up (the first upload, reorders, host checks).
+    /// Times the whole state went up (the first upload, host checks, host-built lists).
     whole_uploads: u64,
     /// Whether the host builds every list, as it did before the device could.
     host_lists: bool,
@@ -445,17 +445,8 @@ impl GpuStepper {
 
     /// Binds the step's buffers again, after one of them was replaced.
     fn rebind(&mut self) {
-        let entries: Vec<wgpu::BindGroupEntry> = self
-            .buffers
-            .iter()
-            .enumerate()
-            .map(|(k, b)| wgpu::BindGroupEntry { binding: k as u32, resource: b.as_entire_binding() })
-            .collect();
-        self.bind_group = Some(self.gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("step"),
-            layout: &self.layout,
-            entries: &entries,
-        }));
+        let buffers: Vec<&wgpu::Buffer> = self.buffers.iter().collect();
+        self.bind_group = Some(storage_group(&self.gpu.device, &self.layout, &buffers, "step"));
         self.lists_bound = false;
     }
 
@@ -518,26 +509,23 @@ impl GpuStepper {
     /// A rebuild that is due a reorder first renumbers the elements ([`Self::reorder`]).
     fn rebuild_on_device(&mut self, world: &mut World) -> Result<(), StepperError> {
         let with_structures = !world.structures.is_empty();
-        if world.reorder_due() {
+        // After a reorder the host's positions are the device's, and the rebuild is recorded.
+        let reordered = world.reorder_due();
+        if reordered {
             self.reorder(world)?;
             self.build_list(world)?;
+        } else {
+            self.build_list(world)?;
             if with_structures {
-                world.update_candidates();
-                self.upload_slots(world, &MESH)?;
+                self.download_positions(world, true)?;
             }
-            self.reference_stale.set(false);
-            return Ok(());
+            world.record_rebuild(with_structures)?;
         }
-        self.build_list(world)?;
         if with_structures {
-            self.download_positions(world, true)?;
-            world.record_rebuild(true)?;
             world.update_candidates();
             self.upload_slots(world, &MESH)?;
-        } else {
-            world.record_rebuild(false)?;
         }
-        self.reference_stale.set(!with_structures);
+        self.reference_stale.set(!reordered && !with_structures);
         Ok(())
     }
 
@@ -1221,9 +1209,9 @@ impl Stepper for GpuStepper {
                     world.update_candidates();
                     self.upload_slots(world, &MESH)?;
                 }
-                // New lists without a reorder: the positions and the contacts' history come
-                // down, the contact list and the candidates go up, and the device takes its
-                // positions as the reference positions.
+                // New lists, built on the device (its buffers renumbered first when the
+                // rebuild reorders): with structures the positions come down and the
+                // candidates go up.
                 HALT_REBUILD if !self.host_lists => self.rebuild_on_device(world)?,
                 // A state that may have blown up is checked (World::rebuild_neighbours): the
                 // host does that, with the whole state.
