@@ -26,6 +26,20 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
+/// Copies the run directory `from` (its files and folders) into the empty `to`.
+fn copy_dir(from: &Path, to: &Path) {
+    for e in std::fs::read_dir(from).unwrap() {
+        let p = e.unwrap().path();
+        let target = to.join(p.file_name().unwrap());
+        if p.is_dir() {
+            std::fs::create_dir_all(&target).unwrap();
+            copy_dir(&p, &target);
+        } else {
+            std::fs::copy(&p, &target).unwrap();
+        }
+    }
+}
+
 fn case_files() -> Vec<PathBuf> {
     let mut out = Vec::new();
     for dir in ["cases/cssrc", "cases/wass", "cases/examples"] {
@@ -70,6 +84,18 @@ fn run_tiny(out: &Path, extra: &[&str]) -> Output {
     args.extend_from_slice(TINY);
     args.extend_from_slice(extra);
     icetank(&args)
+}
+
+/// The tiny run on two threads, made once per test process: the tests that open a finished run
+/// or compare another run with it read this one (and never write into it).
+fn reference_tiny() -> &'static (PathBuf, String) {
+    static RUN: std::sync::OnceLock<(PathBuf, String)> = std::sync::OnceLock::new();
+    RUN.get_or_init(|| {
+        let d = tmp("reference");
+        let out = run_tiny(&d, &["--threads", "2"]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        (d, String::from_utf8_lossy(&out.stdout).into_owned())
+    })
 }
 
 #[test]
@@ -167,10 +193,8 @@ fn bad_input_gives_a_clear_error_and_exit_code_2() {
 
 #[test]
 fn a_run_writes_a_directory_a_user_can_open() {
-    let d = tmp("e2e");
-    let out = run_tiny(&d, &[]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), d.to_string_lossy());
+    let (d, stdout) = reference_tiny();
+    assert_eq!(stdout.trim(), d.to_string_lossy());
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
     for key in [
@@ -289,26 +313,22 @@ fn a_run_writes_a_directory_a_user_can_open() {
     assert!(st.status.success());
     let v2: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
     assert_eq!(v2["ice_load_n"]["mean"], summary["ice_load_n"]["mean"]);
-    let _ = std::fs::remove_dir_all(d);
     let _ = std::fs::remove_dir_all(bare);
 }
 
 #[test]
 fn loads_are_bit_identical_for_one_and_two_threads() {
-    let (a, b) = (tmp("t1"), tmp("t2"));
+    let (a, b) = (tmp("t1"), &reference_tiny().0);
     assert!(run_tiny(&a, &["--threads", "1"]).status.success());
-    assert!(run_tiny(&b, &["--threads", "2"]).status.success());
     for f in ["loads.csv", "bond_breaks.csv"] {
         assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f}");
     }
     let _ = std::fs::remove_dir_all(a);
-    let _ = std::fs::remove_dir_all(b);
 }
 
 #[test]
 fn a_stopped_run_resumes_bit_identically() {
-    let straight = tmp("straight");
-    assert!(run_tiny(&straight, &[]).status.success());
+    let straight = &reference_tiny().0;
     let split = tmp("split");
     let first = run_tiny(&split, &["--stop-after-steps", "5000"]);
     assert_eq!(first.status.code(), Some(1), "interrupted runs exit 1");
@@ -319,14 +339,12 @@ fn a_stopped_run_resumes_bit_identically() {
     for f in ["loads.csv", "bond_breaks.csv"] {
         assert_eq!(std::fs::read(straight.join(f)).unwrap(), std::fs::read(split.join(f)).unwrap(), "{f}");
     }
-    let _ = std::fs::remove_dir_all(straight);
     let _ = std::fs::remove_dir_all(split);
 }
 
 #[test]
 fn a_killed_run_resumes_bit_identically() {
-    let straight = tmp("kstraight");
-    assert!(run_tiny(&straight, &[]).status.success());
+    let straight = &reference_tiny().0;
     let killed = tmp("killed");
     let mut args =
         vec!["run", "cases/cssrc/202.toml", "--quiet", "--out", killed.to_str().unwrap(), "--checkpoint-every", "0.05"];
@@ -352,7 +370,6 @@ fn a_killed_run_resumes_bit_identically() {
     for f in ["loads.csv", "bond_breaks.csv", "energy.csv"] {
         assert_eq!(std::fs::read(straight.join(f)).unwrap(), std::fs::read(killed.join(f)).unwrap(), "{f}");
     }
-    let _ = std::fs::remove_dir_all(straight);
     let _ = std::fs::remove_dir_all(killed);
 }
 
@@ -501,8 +518,11 @@ fn a_full_disk_is_a_clear_error_and_keeps_the_last_checkpoint() {
 #[test]
 fn a_case_with_measured_strengths_is_calibrated_once_and_cached() {
     let case = "cases/examples/plate-calibrated.toml";
+    // One layer, not the smoke preset's two: the same calibration loop and cache at a tenth of
+    // the cost.
+    let smoke = ["--preset", "smoke", "--set", "ice.layers=1"];
     let cache = std::env::temp_dir().join(format!("icetank-cli-{}-cache", std::process::id()));
-    let first = icetank(&["check", case, "--preset", "smoke", "--json"]);
+    let first = icetank(&[&["check", case, "--json"][..], &smoke].concat());
     let err = String::from_utf8_lossy(&first.stderr);
     assert!(first.status.success(), "{err}");
     let v: serde_json::Value = serde_json::from_slice(&first.stdout).unwrap();
@@ -518,7 +538,7 @@ fn a_case_with_measured_strengths_is_calibrated_once_and_cached() {
     assert_eq!(strength, v["bond_shear_strength_pa"].as_f64().unwrap(), "one target: σ_b^n = σ_b^s");
     assert_ne!(strength, 62e3, "not the paper's value the case extends");
 
-    let again = icetank(&["check", case, "--preset", "smoke", "--json"]);
+    let again = icetank(&[&["check", case, "--json"][..], &smoke].concat());
     let w: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
     assert_eq!(w["calibration"]["from_cache"], true);
     assert!(!String::from_utf8_lossy(&again.stderr).contains("calibrating"));
@@ -526,17 +546,9 @@ fn a_case_with_measured_strengths_is_calibrated_once_and_cached() {
 
     // The case as run carries the calibrated strengths and the calibration record.
     let d = tmp("calibrated");
-    let out = icetank(&[
-        "run",
-        case,
-        "--preset",
-        "smoke",
-        "--quiet",
-        "--out",
-        d.to_str().unwrap(),
-        "--stop-after-steps",
-        "10",
-    ]);
+    let out = icetank(
+        &[&["run", case, "--quiet", "--out", d.to_str().unwrap(), "--stop-after-steps", "10"][..], &smoke].concat(),
+    );
     assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
     let as_run: toml::Table = toml::from_str(&std::fs::read_to_string(d.join("case.toml")).unwrap()).unwrap();
     let m = &as_run["ice"]["material"];
@@ -579,24 +591,24 @@ fn a_broken_ice_run_reports_its_field() {
 
 #[test]
 fn the_first_contact_from_the_geometry_matches_the_run() {
-    // Cylinder, inclined plate (its lowest edge passes under the ice) and the Wass bow.
-    for case in ["cases/cssrc/202.toml", "cases/cssrc/402.toml", "cases/wass/level-h030.toml"] {
-        let small = [
-            "--preset",
-            "smoke",
-            "--set",
-            "ice.length=0.3",
-            "--set",
-            "ice.width=1.0",
-            "--set",
-            "structure.ramp=0.02",
-            "--set",
-            "run.settle=0.05",
-            "--set",
-            "run.frame_interval=0",
-            "--set",
-            "run.snapshots=0",
+    // Cylinder, inclined plate (its lowest edge passes under the ice) and the Wass bow. The
+    // plate starts 7 cm from its first contact: it is towed at 0.3 m/s, not 0.1, to get there.
+    for (case, speed) in
+        [("cases/cssrc/202.toml", 0.1), ("cases/cssrc/402.toml", 0.3), ("cases/wass/level-h030.toml", 0.188)]
+    {
+        let sets = [
+            "ice.length=0.3".to_string(),
+            "ice.width=1.0".to_string(),
+            "structure.ramp=0.02".to_string(),
+            format!("structure.speed={speed}"),
+            "run.settle=0.05".to_string(),
+            "run.frame_interval=0".to_string(),
+            "run.snapshots=0".to_string(),
         ];
+        let mut small = vec!["--preset", "smoke"];
+        for set in &sets {
+            small.extend_from_slice(&["--set", set]);
+        }
         let mut args = vec!["check", case, "--json"];
         args.extend_from_slice(&small);
         let check = icetank(&args);
@@ -605,7 +617,8 @@ fn the_first_contact_from_the_geometry_matches_the_run() {
         let geometric = v["first_contact_s"].as_f64().expect("a first contact");
         let radius = v["radius_m"].as_f64().unwrap();
         let d = tmp(&format!("contact-{}", case.replace(['/', '.'], "-")));
-        let end = geometric + 0.15;
+        let one_radius = radius / speed;
+        let end = geometric + 1.5 * one_radius;
         let duration = format!("run.duration={end}");
         // The Wass bow's smoke preset fixes a window; it is moved into this short run.
         let window = format!("run.window=[0.0,{end}]");
@@ -621,9 +634,6 @@ fn the_first_contact_from_the_geometry_matches_the_run() {
             serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
         let seen = s["first_contact_s"].as_f64().expect("the run touched the ice");
         assert_eq!(s["first_contact_geometric_s"].as_f64(), Some(geometric));
-        let case_file =
-            icetank_io::case::load_case(std::path::Path::new(&root().join(case)), Some("smoke"), &[]).unwrap();
-        let one_radius = radius / case_file.case.structure.speed;
         assert!(
             (seen - geometric).abs() <= one_radius + 2e-3,
             "{case}: first contact at {seen:.4} s in the run, {geometric:.4} s from the geometry (one radius: {one_radius:.4} s)"
@@ -714,10 +724,12 @@ fn the_version_names_the_commit_the_backends_and_the_kernel() {
 /// the basin's in-situ cantilever (both ways) and plate test, and the tests in air.
 #[test]
 fn calibrate_writes_the_curve_and_numbers_of_every_virtual_test() {
-    // One-layer virtual tests on one thread, writing their curves into `dir`.
+    // One-layer virtual tests on one thread, writing their curves into `dir`: of a soft sheet
+    // (a plate 6 l_c wide of 670 elements, not 1,900) broken in a quarter second, since what is
+    // tested here is what the command writes; the tests' physics is checked in the engine.
     let curves = |dir: &Path, extra: &[&str]| {
-        let mut args =
-            vec!["calibrate", "--thickness", "0.03", "--layers", "1", "--evaluate", "--threads", "1", "--curves"];
+        let mut args = vec!["calibrate", "--thickness", "0.03", "--layers", "1", "--evaluate", "--threads", "1"];
+        args.extend_from_slice(&["--element-modulus", "1e6", "--loading-time", "0.25", "--curves"]);
         args.push(dir.to_str().unwrap());
         args.extend_from_slice(extra);
         icetank(&args)
@@ -855,20 +867,20 @@ fn validate_against_lindqvist_uses_the_lindqvist_of_each_case() {
     }
 }
 
-/// Whether a GPU adapter with 64-bit floats is here (`check --backend gpu` finds one); without
+/// The output of `check --backend gpu --json` when a GPU adapter with 64-bit floats is here; without
 /// one the GPU tests are skipped with a notice, unless ICETANK_REQUIRE_GPU=1 (CI sets it after
 /// installing Mesa's lavapipe).
-fn gpu_present() -> bool {
+fn gpu_present() -> Option<Output> {
     let out = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--backend", "gpu", "--json"]);
     if out.status.success() {
-        return true;
+        return Some(out);
     }
     let why = String::from_utf8_lossy(&out.stderr);
     if std::env::var("ICETANK_REQUIRE_GPU").is_ok_and(|v| v == "1") {
         panic!("ICETANK_REQUIRE_GPU=1 but: {why}");
     }
     eprintln!("GPU test skipped: {why}");
-    false
+    None
 }
 
 #[test]
@@ -895,11 +907,7 @@ fn without_a_qualifying_gpu_the_gpu_backend_is_refused_naming_what_was_found() {
 
 #[test]
 fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
-    if !gpu_present() {
-        return;
-    }
-    let out = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--backend", "gpu", "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let Some(out) = gpu_present() else { return };
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["backend"], "gpu");
     assert!(v["gpu"]["adapter"].as_str().is_some_and(|a| !a.is_empty()));
@@ -917,8 +925,7 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     assert!(summary["bonds"]["broken"].as_u64().unwrap() > 0, "the tiny run breaks ice");
 
     // The same run on the CPU: the same physics, to the rounding of the loads' last digit.
-    let cpu = tmp("gpu-vs-cpu");
-    assert!(run_tiny(&cpu, &[]).status.success());
+    let cpu = &reference_tiny().0;
     let on_cpu: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(cpu.join("summary.json")).unwrap()).unwrap();
     let (a, b) = (on_cpu["ice_load_n"]["mean"].as_f64().unwrap(), summary["ice_load_n"]["mean"].as_f64().unwrap());
@@ -949,17 +956,25 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     }
     let _ = child.kill();
     let _ = child.wait();
-    let again = icetank(&["run", "--resume", killed.to_str().unwrap(), "--quiet"]);
-    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
-    for f in ["loads.csv", "bond_breaks.csv", "energy.csv"] {
-        assert_eq!(std::fs::read(straight.join(f)).unwrap(), std::fs::read(killed.join(f)).unwrap(), "{f}");
+    let switched = tmp("gpu-then-cpu");
+    if killed.join("summary.json").exists() {
+        // A GPU fast enough to finish within the 20 ms the loop above takes to see the checkpoint.
+        eprintln!("the GPU run finished before it could be killed; a run stopped after 1500 steps stands in");
+        let out =
+            run_tiny(&switched, &["--backend", "gpu", "--checkpoint-every", "0.05", "--stop-after-steps", "1500"]);
+        assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    } else {
+        // A copy of the killed run, for the CPU to resume below.
+        copy_dir(&killed, &switched);
+        let again = icetank(&["run", "--resume", killed.to_str().unwrap(), "--quiet"]);
+        assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+        for f in ["loads.csv", "bond_breaks.csv", "energy.csv"] {
+            assert_eq!(std::fs::read(straight.join(f)).unwrap(), std::fs::read(killed.join(f)).unwrap(), "{f}");
+        }
     }
 
     // A GPU checkpoint resumed on the CPU: allowed, with a warning that the backends differ at
     // the rounding level; the run finishes with every row and the same physics.
-    let switched = tmp("gpu-then-cpu");
-    let out = run_tiny(&switched, &["--backend", "gpu", "--checkpoint-every", "0.05", "--stop-after-steps", "1500"]);
-    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
     let again = icetank(&["run", "--resume", switched.to_str().unwrap(), "--quiet", "--backend", "cpu"]);
     let err = String::from_utf8_lossy(&again.stderr);
     assert!(again.status.success(), "{err}");
@@ -989,7 +1004,7 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     assert!(
         !tests.is_empty() && tests.iter().all(|t| t["backend"] == "gpu" && t["estimated_s"].as_f64().unwrap() > 0.0)
     );
-    for d in [straight, cpu, killed, switched] {
+    for d in [straight, killed, switched] {
         let _ = std::fs::remove_dir_all(d);
     }
 }

@@ -898,13 +898,18 @@ mod tests {
         assert!((b - 0.5).abs() < 3f64.sqrt() * r, "{b}");
     }
 
+    /// A one-layer floating sheet (h = 0.03 m): a strength calibration at a fifth of the cost
+    /// of the two-layer sheet. (Not the modulus calibration: at one layer the plate test's
+    /// E/E_p jumps between 0.61 and 0.64 as E_p moves by 5 %, the lattice being coarse under
+    /// the load, and E does not settle within 3 %.)
+    fn one_layer() -> Specimen {
+        let r = crate::lattice::radius_for_layers(0.03, 1);
+        Specimen { density: 924.0, method: Method::Cantilever, ..Specimen::new(r, 1) }
+    }
+
     #[test]
     fn a_cantilever_calibration_hits_its_flexural_target() {
-        let s = Specimen {
-            density: 924.0,
-            method: Method::Cantilever,
-            ..Specimen::new(crate::lattice::radius_for_layers(0.03, 2), 2)
-        };
+        let s = one_layer();
         let target = 30e3;
         let t = Targets { flexural: Some(target), compressive: None, modulus: None };
         let c = calibrate(bonds(40e3), &s, &t, 0.03, 6).unwrap();

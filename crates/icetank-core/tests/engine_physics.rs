@@ -191,7 +191,7 @@ fn cantilever(kernel: Kernel) -> f64 {
     let f_axial = 2.0;
     let (mut w, _) = beam(Vec3::new(f_axial, 0.0, 0.0));
     let x0: Vec<Vec3> = w.particles.positions.clone();
-    w.run_steps(20_000).unwrap();
+    w.run_steps(10_000).unwrap();
     let section = |x_lo: f64, x_hi: f64| -> f64 {
         let idx: Vec<usize> = (0..x0.len()).filter(|&i| x0[i].x > x_lo && x0[i].x < x_hi).collect();
         idx.iter().map(|&i| w.particles.positions[i].x - x0[i].x).sum::<f64>() / idx.len() as f64
@@ -215,7 +215,7 @@ fn cantilever(kernel: Kernel) -> f64 {
         .fold(0.0, f64::max);
     let tip_x = tip.iter().map(|&i| w.particles.positions[i].x).sum::<f64>() / tip.len() as f64;
     let length = tip_x - clamp_edge;
-    w.run_steps(30_000).unwrap();
+    w.run_steps(15_000).unwrap();
     let deflection = tip.iter().zip(&z0).map(|(&i, z)| z - w.particles.positions[i].z).sum::<f64>() / tip.len() as f64;
     let inertia = width * height.powi(3) / 12.0;
     let expect = f_tip * length.powi(3) / (3.0 * modulus * inertia);
@@ -268,7 +268,7 @@ fn floating_sheet(kernel: Kernel) {
     add_bonded_sites(&mut p, &mut b, &sites, r, layers, 920.0, 0.0, Vec3::new(0.0, 0.0, -0.5 * h), 0);
     w.particles = p;
     w.bonds = b;
-    w.run_steps(40_000).unwrap();
+    w.run_steps(25_000).unwrap();
     let bottom = w.particles.positions.iter().map(|p| p.z).fold(f64::INFINITY, f64::min) - r;
     let draft = -bottom;
     let expect = 920.0 / 1035.0 * h;

@@ -41,7 +41,8 @@ fn resting_load(at: Vec3) -> (f64, f64, u32) {
     let mesh = grid_mesh(8, 0.05, 0.0);
     w.structures.push(Structure::new("floor", mesh, Vec3::ZERO, Motion::Fixed, 0.15));
     sphere(&mut w, at + Vec3::new(0.0, 0.0, r), r, ParticleKind::Free);
-    w.run_steps(30_000).unwrap();
+    // Contact damping (e = 0.3) settles it within 400 steps, to the last bits of the weight.
+    w.run_steps(2_000).unwrap();
     let weight = w.particles.masses[0] * 9.81;
     let s = &w.structures[0];
     let features = s.outputs.iter().filter(|o| o.in_contact).count() as u32;
@@ -60,7 +61,7 @@ fn sphere_on_faces_edges_and_vertices_carries_exactly_its_weight() {
     ] {
         let (load, weight, n) = resting_load(at);
         assert_eq!(n, 1, "{name}: one sphere in contact");
-        assert!((load / weight - 1.0).abs() < 1e-3, "{name}: carries {load} N for a weight of {weight} N");
+        assert!((load / weight - 1.0).abs() < 1e-9, "{name}: carries {load} N for a weight of {weight} N");
     }
 }
 
@@ -227,7 +228,8 @@ fn panel_forces_book_the_whole_normal_load() {
     w.structures.push(s);
     sphere(&mut w, Vec3::new(0.0166, 0.0333, r), r, ParticleKind::Free);
     sphere(&mut w, Vec3::new(-0.1, -0.1, r), r, ParticleKind::Free);
-    w.run_steps(30_000).unwrap();
+    // Contact damping (e = 0.3) settles it within 400 steps, to the last bits of the weight.
+    w.run_steps(2_000).unwrap();
     let s = &w.structures[0];
     let panels = s.panel_forces.as_ref().unwrap();
     let total: f64 = panels.iter().sum();

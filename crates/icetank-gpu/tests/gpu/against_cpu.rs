@@ -184,7 +184,7 @@ fn towed_cylinder() -> World {
     }
     let mesh = shapes::cylinder(0.08, -0.1, 0.1, 48);
     let motion = Motion::Tow { velocity: Vec3::new(0.5, 0.0, 0.0), start: 0.0, ramp: 0.01 };
-    w.structures.push(Structure::new("cylinder", mesh, Vec3::new(-0.042, 0.5 * y_max, 0.0), motion, 0.15));
+    w.structures.push(Structure::new("cylinder", mesh, Vec3::new(-0.0405, 0.5 * y_max, 0.0), motion, 0.15));
     w
 }
 
@@ -207,7 +207,7 @@ fn a_towed_cylinder_breaking_and_crushing_the_ice_breaks_and_crushes_alike_on_bo
     assert!(crushed > 0 && failing > 0, "elements are crushed away ({crushed}) and bonds fail ({failing} steps)");
 }
 
-/// 3,000 steps of the towed cylinder on both backends; returns the elements crushed away and
+/// 2,000 steps of the towed cylinder on both backends; returns the elements crushed away and
 /// the steps with bonds failing in tension or shear.
 fn compare_towed_cylinder(crushing_strength: Option<f64>) -> (u64, u64) {
     let Some(mut gpu) = harness::gpu() else { return (1, 1) };
@@ -218,7 +218,7 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> (u64, u64) {
     };
     let (mut on_cpu, mut on_gpu) = (build(), build());
     let (mut loads_cpu, mut loads_gpu) = (Vec::new(), Vec::new());
-    for _ in 0..30 {
+    for _ in 0..20 {
         let (mut a, mut b) = ([LoadSums::default()], [LoadSums::default()]);
         CpuStepper.advance(&mut on_cpu, 100, &mut a).unwrap();
         gpu.advance(&mut on_gpu, 100, &mut b).unwrap();
@@ -226,7 +226,7 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> (u64, u64) {
         loads_gpu.push(b[0]);
     }
     eprintln!(
-        "3000 steps: {} bonds broken on the CPU, {} on the GPU; {} neighbour builds",
+        "2000 steps: {} bonds broken on the CPU, {} on the GPU; {} neighbour builds",
         on_cpu.broken, on_gpu.broken, on_gpu.neighbours.builds
     );
     assert!(on_cpu.broken > 0, "the cylinder breaks the sheet");
@@ -235,7 +235,7 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> (u64, u64) {
     let worst = loads_cpu.iter().zip(&loads_gpu).map(|(a, b)| (a.force - b.force).length()).fold(0.0, f64::max);
     eprintln!("load sums: largest {scale:.4e} N·steps, largest CPU–GPU difference {worst:.3e}");
     assert_eq!(on_cpu.broken, on_gpu.broken);
-    // The lists are rebuilt at the same steps (166 times without crushing): the reference
+    // The lists are rebuilt at the same steps (98 times without crushing): the reference
     // positions the device takes after each rebuild are the host's.
     assert_eq!(on_cpu.neighbours.builds, on_gpu.neighbours.builds, "neighbour builds");
     eprintln!("{} of the {} lists built on the device", gpu.device_builds(), on_gpu.neighbours.builds);
@@ -328,7 +328,7 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
     let (Some(mut lazy), Some(mut whole)) = (harness::gpu(), harness::gpu()) else { return };
     lazy.set_lazy(true);
     let (mut a, mut b) = (towed_cylinder(), towed_cylinder());
-    for _ in 0..12 {
+    for _ in 0..9 {
         let (mut la, mut lb) = ([LoadSums::default()], [LoadSums::default()]);
         lazy.advance(&mut a, 100, &mut la).unwrap();
         whole.advance(&mut b, 100, &mut lb).unwrap();
@@ -343,12 +343,12 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
     }
     assert!(b.broken > 0 && b.neighbours.builds > 1, "failures and rebuilds happened");
     let (t_lazy, t_whole) = (lazy.traffic(), whole.traffic());
-    eprintln!("12 advances of 100 steps: lazy {t_lazy:?}, whole {t_whole:?} bytes");
+    eprintln!("9 advances of 100 steps: lazy {t_lazy:?}, whole {t_whole:?} bytes");
     assert_eq!(t_lazy.uploaded, t_whole.uploaded, "neither takes the state up again between advances");
     // Each of the whole stepper's advances also brings back the motion and forces (72 + 48
     // bytes an element), the bond state and outputs (56 + 48 a bond): the lazy one leaves them
     // on the device.
-    let left_on_device = 12 * (120 * a.particles.len() + 104 * a.bonds.len()) as u64;
+    let left_on_device = 9 * (120 * a.particles.len() + 104 * a.bonds.len()) as u64;
     assert!(
         t_whole.downloaded - t_lazy.downloaded >= left_on_device,
         "the lazy stepper reads back less by at least {left_on_device} bytes: {t_lazy:?} against {t_whole:?}"

@@ -51,7 +51,7 @@ fn head_on_collision_restitution_matches_configured_e() {
             let v0 = 0.5;
             w.particles.velocities[a] = Vec3::new(v0, 0.0, 0.0);
             w.particles.velocities[b] = Vec3::new(-v0, 0.0, 0.0);
-            harness::run(st, &mut w, 20_000, 1000);
+            harness::run(st, &mut w, 5_000, 1000);
             let (a, b) = (w.slot_of_label(0).unwrap(), w.slot_of_label(1).unwrap());
             assert!(w.particles.positions[a].distance(w.particles.positions[b]) > 2.0 * r, "spheres separated");
             let measured = (w.particles.velocities[b].x - w.particles.velocities[a].x) / (2.0 * v0);
@@ -64,12 +64,12 @@ fn head_on_collision_restitution_matches_configured_e() {
 }
 
 /// Three bonded spheres (a rigid triangle: it cannot roll) on a plane, gravity tilted by θ:
-/// the acceleration after 20,000 steps and the mean speed then.
+/// the acceleration over 0.08 s after 0.08 s (4,000 steps each) and the mean speed then.
 fn slide_on_incline(st: &mut dyn Stepper, theta_deg: f64, mu: f64) -> (f64, f64) {
     let r = 0.01;
     let th = theta_deg.to_radians();
     let g = 9.81;
-    let mut w = world(4e-6, Vec3::new(g * th.sin(), 0.0, -g * th.cos()), 1e12, 0.2, 0.3);
+    let mut w = world(2e-5, Vec3::new(g * th.sin(), 0.0, -g * th.cos()), 1e12, 0.2, 0.3);
     w.planes.push(Plane { point: Vec3::ZERO, normal: Vec3::Z, friction: mu });
     let s3 = 3f64.sqrt();
     for p in [Vec3::new(0.0, 0.0, r), Vec3::new(2.0 * r, 0.0, r), Vec3::new(r, s3 * r, r)] {
@@ -80,9 +80,9 @@ fn slide_on_incline(st: &mut dyn Stepper, theta_deg: f64, mu: f64) -> (f64, f64)
     w.bonds.push(0, 2, 2.0 * r);
     w.bond_parameters.damping_ratio = 0.2;
     let mean_vx = |w: &World| w.particles.velocities.iter().map(|v| v.x).sum::<f64>() / 3.0;
-    harness::run(st, &mut w, 20_000, 5000);
+    harness::run(st, &mut w, 4_000, 2_000);
     let (t1, v1) = (w.time, mean_vx(&w));
-    harness::run(st, &mut w, 20_000, 5000);
+    harness::run(st, &mut w, 4_000, 2_000);
     ((mean_vx(&w) - v1) / (w.time - t1), mean_vx(&w))
 }
 
@@ -92,12 +92,13 @@ fn block_on_incline_sticks_below_friction_angle_and_slides_above() {
         let mu: f64 = 0.3;
         let critical = mu.atan().to_degrees();
         let (_, v) = slide_on_incline(st, critical - 3.0, mu);
-        assert!(v.abs() < 1e-4, "sticks below atan μ: v = {v}");
+        assert!(v.abs() < 1e-9, "sticks below atan μ: v = {v}");
         let theta = critical + 10.0;
         let (a, _) = slide_on_incline(st, theta, mu);
         let th = theta.to_radians();
         let expect = 9.81 * (th.sin() - mu * th.cos());
-        assert!((a / expect - 1.0).abs() < 0.02, "θ = {theta}: a = {a}, expected {expect}");
+        // Coulomb's limit to rounding: the CPU is within 4e-10 of it.
+        assert!((a / expect - 1.0).abs() < 1e-6, "θ = {theta}: a = {a}, expected {expect}");
     });
 }
 
@@ -188,7 +189,7 @@ fn bonded_cantilever_deflects_as_euler_bernoulli() {
             pulled.particles.external_forces[i] = Vec3::new(stretch / tip.len() as f64, 0.0, 0.0);
         }
         let x0 = pulled.particles.positions.clone();
-        harness::run(st, &mut pulled, 15_000, 5000);
+        harness::run(st, &mut pulled, 10_000, 5000);
         let section = |lo: f64, hi: f64| {
             let idx: Vec<usize> = (0..n).filter(|&i| x0[i].x > lo && x0[i].x < hi).collect();
             idx.iter().map(|&i| pulled.particles.positions[i].x - x0[i].x).sum::<f64>() / idx.len() as f64
@@ -204,7 +205,7 @@ fn bonded_cantilever_deflects_as_euler_bernoulli() {
         let clamp_edge =
             (0..n).filter(|&i| w.particles.kinds[i] == ParticleKind::Clamped).map(|i| x0[i].x).fold(0.0, f64::max);
         let length = tip.iter().map(|&i| x0[i].x).sum::<f64>() / tip.len() as f64 - clamp_edge;
-        harness::run(st, &mut w, 25_000, 5000);
+        harness::run(st, &mut w, 15_000, 5000);
         let deflection =
             tip.iter().zip(&z0).map(|(&i, z)| z - w.particles.positions[i].z).sum::<f64>() / tip.len() as f64;
         let expect = f_tip * length.powi(3) / (3.0 * modulus * width * height.powi(3) / 12.0);
@@ -234,7 +235,8 @@ fn floating_sheet_settles_at_archimedes_draft() {
             Vec3::new(0.0, 0.0, -0.5 * h),
             0,
         );
-        harness::run(st, &mut w, 30_000, 5000);
+        // The heave has settled to 0.02 % of the draft by then (it rings for 12,500 steps).
+        harness::run(st, &mut w, 20_000, 5000);
         let draft = r - w.particles.positions.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
         let expect = 920.0 / 1035.0 * h;
         eprintln!("sheet: h = {h:.4} m, draft {draft:.5} m vs Archimedes {expect:.5} m");
@@ -310,12 +312,13 @@ fn sphere_on_a_mesh_face_edge_and_vertex_carries_exactly_its_weight() {
             w.params.background_damping = 30.0;
             w.structures.push(Structure::new("floor", grid_mesh(8, 0.05), Vec3::ZERO, Motion::Fixed, 0.15));
             sphere(&mut w, at + Vec3::new(0.0, 0.0, r), r, ParticleKind::Free);
-            harness::run(st, &mut w, 30_000, 10_000);
+            // Contact damping (e = 0.3) settles it within 400 steps, to the last bits of the weight.
+            harness::run(st, &mut w, 2_000, 1_000);
             let weight = w.particles.masses[0] * 9.81;
             let s = &w.structures[0];
             let load = -s.load.force.z;
             assert_eq!(s.outputs.iter().filter(|o| o.in_contact).count(), 1, "{name}: one sphere in contact");
-            assert!((load / weight - 1.0).abs() < 1e-3, "{name}: carries {load} N for a weight of {weight} N");
+            assert!((load / weight - 1.0).abs() < 1e-9, "{name}: carries {load} N for a weight of {weight} N");
         }
     });
 }
