@@ -898,10 +898,10 @@ mod tests {
         assert!((b - 0.5).abs() < 3f64.sqrt() * r, "{b}");
     }
 
-    /// A one-layer floating sheet (h = 0.03 m): a strength calibration at a fifth of the cost
-    /// of the two-layer sheet. (Not the modulus calibration: at one layer the plate test's
-    /// E/E_p jumps between 0.61 and 0.64 as E_p moves by 5 %, the lattice being coarse under
-    /// the load, and E does not settle within 3 %.)
+    /// A one-layer floating sheet (h = 0.03 m): a strength calibration on a beam of 34
+    /// elements, cheaper than the two-layer sheet's. (Not the modulus calibration: at one
+    /// layer the plate test's E/E_p jumps between 0.61 and 0.64 as E_p moves by 5 %, the
+    /// lattice being coarse under the load, and E does not settle within 3 %.)
     fn one_layer() -> Specimen {
         let r = crate::lattice::radius_for_layers(0.03, 1);
         Specimen { density: 924.0, method: Method::Cantilever, ..Specimen::new(r, 1) }
