@@ -518,8 +518,8 @@ fn a_full_disk_is_a_clear_error_and_keeps_the_last_checkpoint() {
 #[test]
 fn a_case_with_measured_strengths_is_calibrated_once_and_cached() {
     let case = "cases/examples/plate-calibrated.toml";
-    // One layer, not the smoke preset's two: the same calibration loop and cache at a tenth of
-    // the cost.
+    // One layer, not the smoke preset's two: the same calibration loop and cache (the first
+    // check calibrates in 13 s; the test took 88 s at two layers).
     let smoke = ["--preset", "smoke", "--set", "ice.layers=1"];
     let cache = std::env::temp_dir().join(format!("icetank-cli-{}-cache", std::process::id()));
     let first = icetank(&[&["check", case, "--json"][..], &smoke].concat());
