@@ -628,7 +628,7 @@ impl World {
         let p = &self.particles;
         for s in &mut self.structures {
             if s.needs_candidates(skin) {
-                s.find_candidates(&self.neighbours.grid, &p.positions, &p.radii, &p.labels, 2.0 * skin);
+                s.find_candidates(&self.neighbours.grid, &p.positions, &p.radii, &p.labels, 2.0 * skin, 0.5 * skin);
             }
         }
     }

@@ -236,3 +236,38 @@ fn panel_forces_book_the_whole_normal_load() {
     assert!((total / -s.load.force.z - 1.0).abs() < 1e-9, "panels {total} vs load {}", s.load.force.z);
     assert_eq!(panels.iter().filter(|f| **f > 0.0).count(), 2, "one loaded panel per sphere");
 }
+
+/// A structure's candidates depend on the positions alone, not on where the grid binned the
+/// elements: an element that has moved (less than half the skin, as between rebuilds) out of a
+/// cell the search would not visit, to within R + margin of a triangle, is found through the
+/// old grid as through a new one (and the GPU's search, which has no grid, finds the same).
+#[test]
+fn candidates_through_an_old_grid_are_those_through_a_new_one() {
+    use icetank_core::neighbour::CellGrid;
+    let (r, skin) = (0.01, 0.002);
+    let (margin, cell) = (2.0 * skin, 2.0 * r + skin);
+    // The element was binned just below the cell boundary at x = 3 cells, moved 0.9 of half the
+    // skin across it; the triangle's box, grown by r + margin, starts just above the boundary.
+    let binned = Vec3::new(3.0 * cell - 0.0005, 0.0, 0.0);
+    let now = binned + Vec3::new(0.45 * skin, 0.0, 0.0);
+    let face_x = 3.0 * cell + 0.0002 + r + margin;
+    let corners = vec![Vec3::new(face_x, -0.05, -0.05), Vec3::new(face_x, 0.05, -0.05), Vec3::new(face_x, 0.0, 0.05)];
+    let (mesh, _) = TriMesh::from_indexed(corners, vec![[0, 1, 2]]);
+    let still = Motion::Tow { velocity: Vec3::ZERO, start: 0.0, ramp: 0.0 };
+    let mut s = Structure::new("plate", mesh, Vec3::ZERO, still, 0.1);
+    // Two more elements, far from the face, span the grid from the origin to six cells.
+    let far = Vec3::new(6.0 * cell, 0.0, 0.0);
+    let (old, new) = ([binned, Vec3::ZERO, far], [now, Vec3::ZERO, far]);
+    let (radii, labels) = ([r, r, r], [0, 1, 2]);
+    assert!(face_x - now.x < r + margin, "the element is within r + margin of the face");
+    let old_grid = CellGrid::build(&old, cell);
+    assert_ne!(old_grid.coords_of(binned)[0], old_grid.coords_of(Vec3::new(face_x - r - margin, 0.0, 0.0))[0]);
+    // A search of the old grid's cells alone misses it.
+    s.find_candidates(&old_grid, &new, &radii, &labels, margin, 0.0);
+    assert!(s.candidates.active.is_empty(), "the old grid's cells of the box do not hold it");
+    s.find_candidates(&old_grid, &new, &radii, &labels, margin, 0.5 * skin);
+    let through_old = (s.candidates.active.clone(), s.candidates.triangles.clone());
+    s.find_candidates(&CellGrid::build(&new, cell), &new, &radii, &labels, margin, 0.5 * skin);
+    assert_eq!(through_old, (vec![0], vec![0]));
+    assert_eq!(through_old, (s.candidates.active.clone(), s.candidates.triangles.clone()));
+}

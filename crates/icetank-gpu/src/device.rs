@@ -149,6 +149,17 @@ pub(crate) fn groups(items: u64, per_group: u64) -> (u32, u32) {
 }
 
 /// A bind group layout of `bindings` read–write storage buffers, numbered from 0.
+/// A buffer the kernels read and write and the host copies to and from, of at least `bytes`
+/// (a multiple of 16 bytes, never empty).
+pub(crate) fn scratch_buffer(device: &wgpu::Device, label: &str, bytes: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: bytes.max(4).div_ceil(16) * 16,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    })
+}
+
 pub(crate) fn storage_layout(device: &wgpu::Device, bindings: u32, label: &str) -> wgpu::BindGroupLayout {
     let entries: Vec<wgpu::BindGroupLayoutEntry> = (0..bindings)
         .map(|binding| wgpu::BindGroupLayoutEntry {

@@ -13,14 +13,15 @@
 //! sphere–mesh contacts of the structures with their loads, and the crushing of elements.
 //! On the GPU too, at events: the neighbour-list rebuild when anything has moved half the skin
 //! (a cell sort over the elements' bounds, each element's pairs sorted, the tangential history
-//! carried over, the incidence binned and sorted: the CPU's list, pair for pair), and the
-//! incidence again when failed bonds join the contact list.
+//! carried over, the incidence binned and sorted: the CPU's list, pair for pair), the
+//! incidence again when failed bonds join the contact list, and the structures' triangle
+//! candidates (after each rebuild, and when a structure has moved half the skin: the CPU's
+//! lists, element for element).
 //! The locality reorder (every `reorder_every` rebuilds) is shared: the host sorts its copy of
 //! the world by cell from the device's positions, and the device's buffers follow the order it
 //! sends.
-//! On the host, at events: a structure's new triangle candidates (when it has moved half the
-//! skin, and after each rebuild; the positions come down for it), the bookkeeping of a bond
-//! failure, and an element crushed away. The host acts with the CPU engine's own code and what
+//! On the host, at events: the candidates after a reorder (the host has the positions then),
+//! the bookkeeping of a bond failure, and an element crushed away. The host acts with the CPU engine's own code and what
 //! it changed goes up again.
 //!
 //! The energy budget is booked on the GPU too: each element books its share of the step
@@ -29,8 +30,7 @@
 //! which comes back with the rest of the state.
 //!
 //! ## Not yet on the GPU
-//! The structures' candidate search and the removal of an element crushed away: the host does
-//! them at events.
+//! The removal of an element crushed away: the host does it at events.
 //!
 //! ## Determinism
 //! No floating-point atomics: every element gathers its own entries in a fixed order, bond
@@ -39,9 +39,11 @@
 //! run on one device; it differs from the CPU at the rounding level (a fused multiply–add the
 //! driver may form, the water's arc cosine).
 
+mod candidates;
 pub mod device;
 mod lists;
 mod reorder;
+mod scan;
 pub mod stepper;
 
 pub use device::{AdapterReport, Gpu, GpuError, adapters};

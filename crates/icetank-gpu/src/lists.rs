@@ -4,10 +4,9 @@
 //! when failed bonds join the list. The builder owns its scratch buffers; the list itself lives
 //! in the step's buffers, which it binds beside them.
 
-use crate::device::{Gpu, WORKGROUP, groups, storage_group, storage_layout};
+use crate::device::{Gpu, WORKGROUP, groups, scratch_buffer, storage_group, storage_layout};
+use crate::scan::Scan;
 
-/// Counts each workgroup of the scan takes (SCAN_BLOCK in scan.wgsl).
-const SCAN_BLOCK: u64 = 1024;
 /// Floats of the builder's parameters (L_* in lists.wgsl).
 const PARAMS: usize = 12;
 
@@ -68,10 +67,8 @@ struct Scratch {
 
 pub(crate) struct ListBuilder {
     layout: wgpu::BindGroupLayout,
-    scan_layout: wgpu::BindGroupLayout,
     passes: Vec<wgpu::ComputePipeline>,
-    /// scan_local, scan_blocks, scan_add.
-    scans: Vec<wgpu::ComputePipeline>,
+    scan: Scan,
     scratch: Option<Scratch>,
     group: Option<wgpu::BindGroup>,
     /// The scan's bind groups: over the cells, the pair starts, the incidence ends.
@@ -119,24 +116,22 @@ pub(crate) fn pipelines(
 impl ListBuilder {
     /// Builds the kernels (inside the caller's validation scope).
     pub fn new(device: &wgpu::Device, scalar: &str) -> Self {
-        let (layout, scan_layout) = (storage_layout(device, 19, "lists"), storage_layout(device, 2, "scan"));
+        let layout = storage_layout(device, 19, "lists");
         let entries: Vec<&str> = PASSES.iter().map(|p| p.1).collect();
         let source = format!("{scalar}\n{}", include_str!("kernels/lists.wgsl"));
         let passes = pipelines(device, &layout, source, "lists", &entries);
-        let source = format!("{scalar}\n{}", include_str!("kernels/scan.wgsl"));
-        let scans = pipelines(device, &scan_layout, source, "scan", &["scan_local", "scan_blocks", "scan_add"]);
+        let scan = Scan::new(device, scalar);
         for (k, (pass, _)) in PASSES.into_iter().enumerate() {
             assert_eq!(pass as usize, k, "PASSES lists the passes in their order");
         }
-        ListBuilder { layout, scan_layout, passes, scans, scratch: None, group: None, scan_groups: Vec::new() }
+        ListBuilder { layout, passes, scan, scratch: None, group: None, scan_groups: Vec::new() }
     }
 
     /// Device memory of the scratch buffers for `n` elements, bytes.
     pub fn scratch_bytes(n: usize) -> u64 {
         let (x, y) = groups(n as u64, WORKGROUP as u64);
         let cells = cell_cap(n) as u64 + 1;
-        let (bx, by) = groups(cells, SCAN_BLOCK);
-        let words = cells + n as u64 + (n as u64 + 1) + n as u64 + (bx * by) as u64;
+        let words = cells + n as u64 + (n as u64 + 1) + n as u64 + Scan::block_words(cells);
         8 * PARAMS as u64 + 48 * (x * y) as u64 + 4 * words
     }
 
@@ -145,18 +140,10 @@ impl ListBuilder {
     pub fn bind(&mut self, gpu: &Gpu, elements: usize, step: StepBuffers) {
         let device = &gpu.device;
         if self.scratch.as_ref().is_none_or(|s| s.elements != elements) {
-            let buffer = |label: &str, bytes: u64| {
-                device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(label),
-                    size: bytes.max(4).div_ceil(16) * 16,
-                    usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
-                    mapped_at_creation: false,
-                })
-            };
+            let buffer = |label: &str, bytes: u64| scratch_buffer(device, label, bytes);
             let n = elements as u64;
             let (x, y) = groups(n, WORKGROUP as u64);
             let cells = cell_cap(elements) as u64 + 1;
-            let (bx, by) = groups(cells, SCAN_BLOCK);
             self.scratch = Some(Scratch {
                 elements,
                 params: buffer("list parameters", 8 * PARAMS as u64),
@@ -165,7 +152,7 @@ impl ListBuilder {
                 members: buffer("members", 4 * n),
                 pair_start: buffer("pair starts", 4 * (n + 1)),
                 inc_fill: buffer("incidence ends", 4 * n),
-                block_sums: buffer("block sums", 4 * (bx * by) as u64),
+                block_sums: buffer("block sums", 4 * Scan::block_words(cells)),
             });
         }
         let s = self.scratch.as_ref().expect("sized above");
@@ -194,7 +181,7 @@ impl ListBuilder {
         self.group = Some(storage_group(device, &self.layout, &all, "lists"));
         self.scan_groups = [&s.cells, &s.pair_start, &s.inc_fill]
             .into_iter()
-            .map(|data| storage_group(device, &self.scan_layout, &[data, &s.block_sums], "scan"))
+            .map(|data| self.scan.group(device, data, &s.block_sums))
             .collect();
     }
 
@@ -227,14 +214,7 @@ impl ListBuilder {
     fn scan(&self, pass: &mut wgpu::ComputePass, which: usize) {
         let s = self.scratch();
         let data = [&s.cells, &s.pair_start, &s.inc_fill][which];
-        let (x, y) = groups(data.size() / 4, SCAN_BLOCK);
-        pass.set_bind_group(0, Some(&self.scan_groups[which]), &[]);
-        pass.set_pipeline(&self.scans[0]);
-        pass.dispatch_workgroups(x, y, 1);
-        pass.set_pipeline(&self.scans[1]);
-        pass.dispatch_workgroups(1, 1, 1);
-        pass.set_pipeline(&self.scans[2]);
-        pass.dispatch_workgroups(x, y, 1);
+        self.scan.record(pass, &self.scan_groups[which], data);
     }
 
     /// Records the grid, the binning and the pair counts: afterwards the pair starts hold the

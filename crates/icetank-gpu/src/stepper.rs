@@ -6,13 +6,15 @@
 //! recorded and submitted, each ending with a read of the small control block (how many
 //! steps ran, why the recording stopped); at an event the device rebuilds the contact list
 //! itself (lists.rs), after renumbering its buffers in the order the host sorted the elements
-//! into when the rebuild reorders them (reorder.rs), and for the rest (candidates to find, a
-//! bond failed, an element crushed away) what the host needs comes down, the host does what
-//! the CPU step would, and what it changed goes up again. The world's copy of
-//! the contact list follows the device's at the next download of the contacts' history. At the
+//! into when the rebuild reorders them (reorder.rs), and finds the structures' candidates
+//! (candidates.rs); for the rest (a bond failed, an element crushed away) what the host needs
+//! comes down, the host does what the CPU step would, and what it changed goes up again. The
+//! world's copies of the contact list and of the candidate lists follow the device's at the
+//! next download of their history. At the
 //! end the dynamic state comes down (only the motion when lazy, the rest on `sync`) and the
 //! host runs the step's guards.
 
+use crate::candidates::{self, CandidateFinder, ListSize};
 use crate::device::{Gpu, WORKGROUP, groups, storage_group, storage_layout};
 use crate::lists::{Grid, ListBuilder, StepBuffers};
 use crate::reorder::{Renumbering, Rows};
@@ -23,7 +25,7 @@ use icetank_core::energy::{EnergyLedger, EnergyState};
 use icetank_core::math::GRAVITY;
 use icetank_core::particles::ParticleKind;
 use icetank_core::stepper::{LoadSums, Stepper, StepperError};
-use icetank_core::structures::{MeshForce, StructureLoad};
+use icetank_core::structures::{Candidates, MeshForce, StructureLoad};
 use icetank_core::{MotionExtremes, Real, StateSummary, Vec3, World};
 use std::f64::consts::PI;
 
@@ -192,7 +194,13 @@ fn kernel_source(file: &str) -> String {
         "guards" => include_str!("kernels/guards.wgsl"),
         other => unreachable!("no kernel file {other}"),
     };
-    format!("{}\n{}\n{}", include_str!("kernels/scalar.wgsl"), include_str!("kernels/common.wgsl"), body)
+    let geometry = if file == "mesh" { include_str!("kernels/geometry.wgsl") } else { "" };
+    format!(
+        "{}\n{}\n{}\n{geometry}\n{body}",
+        include_str!("kernels/scalar.wgsl"),
+        include_str!("kernels/common.wgsl"),
+        include_str!("kernels/mesh_layout.wgsl")
+    )
 }
 
 /// How many items each pass runs over.
@@ -242,6 +250,8 @@ pub struct GpuStepper {
     renumbering: Renumbering,
     /// Locality reorders the device has followed so far.
     device_reorders: u64,
+    /// Candidate searches the device has made so far.
+    device_searches: u64,
     /// Times the whole state went up (the first upload, host checks, host-built lists).
     whole_uploads: u64,
     /// Whether the host builds every list, as it did before the device could.
@@ -252,6 +262,13 @@ pub struct GpuStepper {
     /// The device's reference positions are newer than the world's: a full download brings
     /// them.
     reference_stale: std::cell::Cell<bool>,
+    /// Finds the structures' candidates on the device.
+    finder: CandidateFinder,
+    /// The sizes of the device's candidate lists, structure by structure.
+    candidate_sizes: Vec<ListSize>,
+    /// The device's candidate lists are newer than the world's: the next download of their
+    /// history brings them first.
+    candidates_stale: std::cell::Cell<bool>,
 }
 
 /// What a stepper has moved between host and device, bytes.
@@ -338,6 +355,7 @@ impl GpuStepper {
         }
         let lists = ListBuilder::new(device, include_str!("kernels/scalar.wgsl"));
         let renumbering = Renumbering::new(device, include_str!("kernels/scalar.wgsl"));
+        let finder = CandidateFinder::new(device, include_str!("kernels/scalar.wgsl"));
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(device_error(format!("a kernel did not build: {e}")));
         }
@@ -360,10 +378,14 @@ impl GpuStepper {
             device_builds: 0,
             renumbering,
             device_reorders: 0,
+            device_searches: 0,
             whole_uploads: 0,
             host_lists: false,
             list_stale: Default::default(),
             reference_stale: Default::default(),
+            finder,
+            candidate_sizes: Vec::new(),
+            candidates_stale: Default::default(),
         })
     }
 
@@ -376,6 +398,12 @@ impl GpuStepper {
     /// Locality reorders the device's buffers have followed since the stepper was made.
     pub fn device_reorders(&self) -> u64 {
         self.device_reorders
+    }
+
+    /// Candidate searches the device has made since the stepper was made (the host makes
+    /// those after a reorder or a host rebuild, and all of them when it builds every list).
+    pub fn device_searches(&self) -> u64 {
+        self.device_searches
     }
 
     /// Times the whole state has gone up since the stepper was made: the first `advance`, and
@@ -417,7 +445,8 @@ impl GpuStepper {
     pub fn memory_needed(world: &World) -> u64 {
         let data = upload_data(world, failure_capacity(world));
         let state: u64 = data.iter().enumerate().map(|(k, d)| buffer_size(world, slot_of(k), d)).sum();
-        state + ListBuilder::scratch_bytes(world.particles.len())
+        let n = world.particles.len();
+        state + ListBuilder::scratch_bytes(n) + CandidateFinder::scratch_bytes(world.structures.len(), n)
     }
 
     fn too_large(&self, slot: Slot, bytes: u64) -> StepperError {
@@ -448,6 +477,7 @@ impl GpuStepper {
         let buffers: Vec<&wgpu::Buffer> = self.buffers.iter().collect();
         self.bind_group = Some(storage_group(&self.gpu.device, &self.layout, &buffers, "step"));
         self.lists_bound = false;
+        self.finder.unbind();
     }
 
     /// Makes the buffer of `slot` hold at least `bytes`, keeping its first `keep` bytes.
@@ -504,9 +534,10 @@ impl GpuStepper {
     }
 
     /// New lists, built on the device from its positions (lists.rs), which become the
-    /// reference positions: the host learns only the list's length. With structures the
-    /// positions come down (24 bytes an element), for the candidate search on the host's grid.
-    /// A rebuild that is due a reorder first renumbers the elements ([`Self::reorder`]).
+    /// reference positions: the host learns only the list's length, and with structures the
+    /// sizes of their new candidate lists, found on the device too (candidates.rs). A rebuild
+    /// that is due a reorder first renumbers the elements ([`Self::reorder`]); the positions
+    /// come down for it, and the host finds the candidates from them.
     fn rebuild_on_device(&mut self, world: &mut World) -> Result<(), StepperError> {
         let with_structures = !world.structures.is_empty();
         // After a reorder the host's positions are the device's, and the rebuild is recorded.
@@ -514,18 +545,104 @@ impl GpuStepper {
         if reordered {
             self.reorder(world)?;
             self.build_list(world)?;
+            if with_structures {
+                world.update_candidates();
+                self.upload_slots(world, &MESH)?;
+            }
         } else {
             self.build_list(world)?;
-            if with_structures {
-                self.download_positions(world, true)?;
+            world.record_rebuild(false)?;
+            self.find_candidates(world)?;
+        }
+        self.reference_stale.set(!reordered);
+        Ok(())
+    }
+
+    /// New candidate lists, found on the device from its positions, for the structures that
+    /// are due a search (World::update_candidates); the others keep theirs. Only the lists'
+    /// sizes come down (8 bytes a structure) and their offsets go up; the world's copy of the
+    /// lists follows at the next download of their history.
+    fn find_candidates(&mut self, world: &mut World) -> Result<(), StepperError> {
+        let skin = world.neighbours.skin;
+        let due: Vec<bool> = world.structures.iter().map(|s| s.needs_candidates(skin)).collect();
+        if !due.contains(&true) {
+            return Ok(());
+        }
+        let (ns, n) = (world.structures.len(), world.particles.len());
+        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+        self.finder.record_counts(&self.gpu, &mut encoder, world, &due, &finder_buffers(&self.buffers));
+        self.gpu.queue.submit([encoder.finish()]);
+        let ranges: Vec<(&wgpu::Buffer, u64, usize)> =
+            self.finder.totals(ns, n).into_iter().map(|(b, at)| (b, at, 4)).collect();
+        let got = self.read_ranges(&ranges)?;
+        let up_to: Vec<u32> = got.iter().map(|w| u32::from_le_bytes(w[..4].try_into().expect("four bytes"))).collect();
+        let sizes: Vec<ListSize> = (0..ns)
+            .map(|s| {
+                let before = if s == 0 { (0, 0) } else { (up_to[2 * s - 2], up_to[2 * s - 1]) };
+                ListSize { active: up_to[2 * s] - before.0, triangles: up_to[2 * s + 1] - before.1 }
+            })
+            .collect();
+        // The parameters go up twice: for the counts, then with the lists' offsets.
+        self.count(2 * CandidateFinder::parameter_bytes(ns), 0);
+        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+        self.finder.record_fill(&self.gpu, &mut encoder, world, &due, &sizes, &finder_buffers(&self.buffers));
+        self.gpu.queue.submit([encoder.finish()]);
+        // The new lists take the candidate parts of the step's buffers, behind the meshes.
+        let base = 4 * static_topo_words(world);
+        let [(_, topo_bytes), (_, dyn_bytes)] = self.finder.new_lists(&sizes);
+        self.reserve(Slot::MeshTopo, base + topo_bytes, base)?;
+        self.reserve(Slot::MeshDyn, dyn_bytes, 0)?;
+        let [(topo, _), (dynamic, _)] = self.finder.new_lists(&sizes);
+        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+        if topo_bytes > 0 {
+            encoder.copy_buffer_to_buffer(topo, 0, &self.buffers[Slot::MeshTopo as usize], base, topo_bytes);
+        }
+        if dyn_bytes > 0 {
+            encoder.copy_buffer_to_buffer(dynamic, 0, &self.buffers[Slot::MeshDyn as usize], 0, dyn_bytes);
+        }
+        let headers = candidate_headers(world, &sizes);
+        for (s, h) in headers.iter().enumerate() {
+            let at = 4 * (1 + HEADER * s + H_ACTIVE) as u64;
+            self.gpu.queue.write_buffer(&self.buffers[Slot::MeshTopo as usize], at, bytemuck::cast_slice(h));
+            self.count(4 * h.len() as u64, 0);
+        }
+        self.gpu.queue.submit([encoder.finish()]);
+        for (s, &d) in world.structures.iter_mut().zip(&due) {
+            if d {
+                s.candidates.built_at = Some(s.position);
             }
-            world.record_rebuild(with_structures)?;
         }
-        if with_structures {
-            world.update_candidates();
-            self.upload_slots(world, &MESH)?;
+        self.sizes.candidates = sizes.iter().map(|s| s.active).sum();
+        self.candidate_sizes = sizes;
+        self.candidates_stale.set(true);
+        self.device_searches += 1;
+        Ok(())
+    }
+
+    /// The device's candidate lists, when they are newer than the world's: the world's lists
+    /// take their elements, starts and triangles (their history and output follow in the same
+    /// download).
+    fn refresh_candidates(&self, world: &mut World) -> Result<(), StepperError> {
+        if !self.candidates_stale.get() {
+            return Ok(());
         }
-        self.reference_stale.set(!reordered && !with_structures);
+        let base = 4 * static_topo_words(world);
+        let words: u64 = self.candidate_sizes.iter().map(|s| s.words()).sum();
+        let got = self.read_ranges(&[(&self.buffers[Slot::MeshTopo as usize], base, 4 * words as usize)])?;
+        let lists: Vec<u32> = bytemuck::pod_collect_to_vec(&got[0]);
+        let mut at = 0;
+        for (s, size) in world.structures.iter_mut().zip(&self.candidate_sizes) {
+            let (a, t) = (size.active as usize, size.triangles as usize);
+            let c = &mut s.candidates;
+            c.active = lists[at..at + a].to_vec();
+            c.start = lists[at + a..at + 2 * a + 1].to_vec();
+            c.triangles = lists[at + 2 * a + 1..at + 2 * a + 1 + t].to_vec();
+            at += 2 * a + 1 + t;
+            c.springs.resize(a, Vec3::ZERO);
+            c.crushed.resize(a, 0.0);
+            s.outputs.resize(a, MeshForce::default());
+        }
+        self.candidates_stale.set(false);
         Ok(())
     }
 
@@ -741,7 +858,7 @@ impl GpuStepper {
                 self.count(d.len() as u64, 0);
             }
         }
-        let device_contacts = self.sizes.contacts;
+        let (device_contacts, device_candidates) = (self.sizes.contacts, self.sizes.candidates);
         if self.sizes.particles as usize != world.particles.len() {
             self.lists_bound = false;
         }
@@ -750,6 +867,12 @@ impl GpuStepper {
             self.list_stale.set(false);
         } else if self.list_stale.get() {
             self.sizes.contacts = device_contacts;
+        }
+        if slots.contains(&Slot::MeshTopo) {
+            self.candidate_sizes = list_sizes(world);
+            self.candidates_stale.set(false);
+        } else if self.candidates_stale.get() {
+            self.sizes.candidates = device_candidates;
         }
         if slots.contains(&Slot::Reference) {
             self.reference_due.set(false);
@@ -814,6 +937,9 @@ impl GpuStepper {
     fn download(&self, world: &mut World, slots: &[Slot]) -> Result<(), StepperError> {
         if slots.contains(&Slot::ContactHist) || slots.contains(&Slot::ContactOut) {
             self.refresh_list(world)?;
+        }
+        if slots.contains(&Slot::MeshDyn) {
+            self.refresh_candidates(world)?;
         }
         let lens: Vec<(Slot, usize)> = slots.iter().map(|&k| (k, live_len(world, k))).collect();
         let got = self.read(&lens)?;
@@ -1202,16 +1328,16 @@ impl Stepper for GpuStepper {
             }
             match control.halt {
                 0 if !plan.open_end => {}
-                // A structure is due a candidate search: only the positions come down and
-                // only the candidate lists go up.
+                // A structure is due a candidate search, on the device (only the lists' sizes
+                // come down), or on the host when it builds every list.
+                0 if !self.host_lists => self.find_candidates(world)?,
                 0 => {
                     self.download(world, &[Slot::State, Slot::MeshDyn])?;
                     world.update_candidates();
                     self.upload_slots(world, &MESH)?;
                 }
-                // New lists, built on the device (its buffers renumbered first when the
-                // rebuild reorders): with structures the positions come down and the
-                // candidates go up.
+                // New lists and candidates, built on the device (its buffers renumbered first
+                // when the rebuild reorders).
                 HALT_REBUILD if !self.host_lists => self.rebuild_on_device(world)?,
                 // A state that may have blown up is checked (World::rebuild_neighbours): the
                 // host does that, with the whole state.
@@ -1299,6 +1425,14 @@ impl Stepper for GpuStepper {
     fn transferred(&self) -> Option<(u64, u64)> {
         let t = self.traffic.get();
         Some((t.uploaded, t.downloaded))
+    }
+}
+
+/// The step's buffers the candidate finder binds (candidates.rs).
+fn finder_buffers(buffers: &[wgpu::Buffer]) -> candidates::StepBuffers<'_> {
+    let b = |k: Slot| &buffers[k as usize];
+    candidates::StepBuffers {
+        bound: [b(Slot::State), b(Slot::Props), b(Slot::MeshTopo), b(Slot::MeshGeom), b(Slot::MeshDyn)],
     }
 }
 
@@ -1661,48 +1795,94 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize) -> Vec<Vec<
     slots.iter().map(|&k| one(k)).collect()
 }
 
-/// The structures' meshes and candidates in the layout of mesh.wgsl: a header per structure
-/// of offsets, then the arrays one structure after another.
+/// Words of each structure's header in mesh_topo (HEADER in mesh_layout.wgsl).
+const HEADER: usize = 16;
+/// Where the candidate fields of a header start (H_ACTIVE in mesh_layout.wgsl).
+const H_ACTIVE: usize = 6;
+
+/// Words of mesh_topo before its candidate part: the structure count, the headers and the
+/// meshes.
+fn static_topo_words(world: &World) -> u64 {
+    let meshes: usize = world
+        .structures
+        .iter()
+        .map(|s| 6 * s.mesh.triangles.len() + s.mesh.edge_valence.len() + s.mesh.vertex_valence.len())
+        .sum();
+    (1 + HEADER * world.structures.len() + meshes) as u64
+}
+
+/// The candidate fields of each structure's header (H_ACTIVE to H_OUTPUT in
+/// mesh_layout.wgsl) for candidate lists of `sizes`, laid one structure after another in the
+/// candidate part of mesh_topo and in mesh_dyn.
+fn candidate_headers(world: &World, sizes: &[ListSize]) -> Vec<[u32; 6]> {
+    let mut topo = static_topo_words(world) as u32;
+    let mut dynamic = 0;
+    sizes
+        .iter()
+        .map(|z| {
+            let h = [topo, z.active, topo + z.active, topo + 2 * z.active + 1, dynamic, dynamic + 4 * z.active];
+            topo += z.words() as u32;
+            dynamic += (MESH_HISTORY + MESH_OUTPUT) as u32 * z.active;
+            h
+        })
+        .collect()
+}
+
+/// The sizes of the world's candidate lists.
+fn list_sizes(world: &World) -> Vec<ListSize> {
+    let size = |c: &Candidates| ListSize { active: c.active.len() as u32, triangles: c.triangles.len() as u32 };
+    world.structures.iter().map(|s| size(&s.candidates)).collect()
+}
+
+/// The structures' meshes and candidates in the layout of mesh_layout.wgsl: a header per
+/// structure of offsets, the meshes one structure after another, then their candidates.
 fn mesh_buffers(world: &World) -> (Vec<u8>, Vec<f64>, Vec<f64>) {
-    const HEADER: usize = 16;
     let ns = world.structures.len();
     let mut topo: Vec<u32> = vec![0; 1 + HEADER * ns];
     topo[0] = ns as u32;
     let (mut geom, mut dynamic) = (Vec::new(), Vec::new());
     for (si, s) in world.structures.iter().enumerate() {
         let m = &s.mesh;
-        let c = &s.candidates;
-        let mut h = [0u32; HEADER];
+        let h = &mut topo[1 + HEADER * si..1 + HEADER * (si + 1)];
         h[0] = geom.len() as u32;
         geom.extend(flat(&m.vertices));
         h[1] = geom.len() as u32;
         geom.extend(flat(&m.normals));
         h[15] = geom.len() as u32;
         geom.push(s.friction);
-        h[2] = topo.len() as u32;
+        h[12] = m.closed as u32;
+        h[13] = (si * motion_stride() + 14) as u32;
+        h[14] = (si * motion_stride()) as u32;
+        let mut at = topo.len() as u32;
+        let mut offsets = [0u32; 4];
+        for (k, len) in
+            [3 * m.triangles.len(), 3 * m.triangle_edges.len(), m.edge_valence.len(), m.vertex_valence.len()]
+                .into_iter()
+                .enumerate()
+        {
+            offsets[k] = at;
+            at += len as u32;
+        }
+        topo[1 + HEADER * si + 2..1 + HEADER * si + H_ACTIVE].copy_from_slice(&offsets);
         topo.extend(m.triangles.iter().flatten());
-        h[3] = topo.len() as u32;
         topo.extend(m.triangle_edges.iter().flatten());
-        h[4] = topo.len() as u32;
         topo.extend(m.edge_valence.iter().map(|&v| v as u32));
-        h[5] = topo.len() as u32;
         topo.extend(m.vertex_valence.iter().map(|&v| v as u32));
-        h[6] = topo.len() as u32;
+    }
+    debug_assert_eq!(topo.len() as u64, static_topo_words(world));
+    for (si, (s, h)) in world.structures.iter().zip(candidate_headers(world, &list_sizes(world))).enumerate() {
+        let c = &s.candidates;
+        topo[1 + HEADER * si + H_ACTIVE..1 + HEADER * si + H_ACTIVE + 6].copy_from_slice(&h);
         topo.extend(&c.active);
-        h[7] = c.active.len() as u32;
-        h[8] = topo.len() as u32;
         if c.start.len() == c.active.len() + 1 {
             topo.extend(&c.start);
         } else {
             topo.extend(std::iter::repeat_n(0, c.active.len() + 1));
         }
-        h[9] = topo.len() as u32;
         topo.extend(&c.triangles);
-        h[10] = dynamic.len() as u32;
         for k in 0..c.active.len() {
             dynamic.extend([c.springs[k].x, c.springs[k].y, c.springs[k].z, c.crushed[k]]);
         }
-        h[11] = dynamic.len() as u32;
         for k in 0..c.active.len() {
             let o = s.outputs.get(k).copied().unwrap_or_default();
             dynamic.extend(
@@ -1712,10 +1892,6 @@ fn mesh_buffers(world: &World) -> (Vec<u8>, Vec<f64>, Vec<f64>) {
             // The energies each step writes afresh, and the structure's work.
             dynamic.extend([o.stored, o.damped, o.slid, o.crushing, 0.0]);
         }
-        h[12] = m.closed as u32;
-        h[13] = (si * motion_stride() + 14) as u32;
-        h[14] = (si * motion_stride()) as u32;
-        topo[1 + HEADER * si..1 + HEADER * (si + 1)].copy_from_slice(&h);
     }
     (words(topo), geom, dynamic)
 }

@@ -318,7 +318,12 @@ impl Structure {
         }
     }
 
-    /// Finds, through the particle grid, every triangle within `r + margin` of each particle.
+    /// Finds every triangle within `r + margin` of each particle: the pairs (particle, triangle)
+    /// whose particle lies in the triangle's box grown by `r_max + margin` and within
+    /// `r + margin` of the triangle, in particle order, then triangle order. The grid binned
+    /// the particles where they were at its build; `moved` bounds how far any has moved since
+    /// (half the skin between rebuilds), so the grid is searched that much wider, and the pairs
+    /// depend on the positions alone (the GPU's search, which has no grid, finds the same).
     /// Springs carry over by particle label.
     pub fn find_candidates(
         &mut self,
@@ -327,6 +332,7 @@ impl Structure {
         radii: &[Real],
         labels: &[u32],
         margin: Real,
+        moved: Real,
     ) {
         let r_max = radii.iter().cloned().fold(0.0, f64::max);
         let mut pairs: Vec<(u32, u32)> = Vec::new();
@@ -336,7 +342,8 @@ impl Structure {
             let reach = Vec3::splat(r_max + margin);
             let lo = a.min(b).min(c) - reach;
             let hi = a.max(b).max(c) + reach;
-            grid.for_each_in_box(lo, hi, |j| {
+            let wider = Vec3::splat(moved);
+            grid.for_each_in_box(lo - wider, hi + wider, |j| {
                 let p = positions[j as usize];
                 if p.cmpge(lo).all() && p.cmple(hi).all() {
                     let (q, _) = closest_point_triangle(p, a, b, c);

@@ -107,6 +107,31 @@ fn lists_agree(on_cpu: &World, on_gpu: &World, force_scale: f64, busy: bool) {
     eprintln!("contact lists agree: {} pairs, {carried} with a tangential spring", a.contacts.len());
 }
 
+/// The structures' candidate lists are the same on both backends, element for element and
+/// triangle for triangle in the same order, with the same contact history to rounding of
+/// `force_scale`: the device's searches are the host's.
+fn candidates_agree(on_cpu: &World, on_gpu: &World, force_scale: f64) {
+    for (a, b) in on_cpu.structures.iter().zip(&on_gpu.structures) {
+        let (x, y) = (&a.candidates, &b.candidates);
+        assert!(!x.active.is_empty(), "the structure has candidates");
+        assert_eq!(x.built_at, y.built_at, "the last search's position");
+        assert_eq!(x.active, y.active, "candidate elements");
+        assert_eq!(x.start, y.start, "their starts");
+        assert_eq!(x.triangles, y.triangles, "their triangles");
+        for k in 0..x.active.len() {
+            let (p, q) = (x.springs[k], y.springs[k]);
+            assert!((p - q).length() <= 1e-6 * force_scale, "spring of candidate {k}: {p} on the CPU, {q} on the GPU");
+            assert!((x.crushed[k] - y.crushed[k]).abs() <= 1e-12, "crushed depth of candidate {k}");
+        }
+        assert_eq!(a.outputs.len(), b.outputs.len());
+        for (p, q) in a.outputs.iter().zip(&b.outputs) {
+            assert_eq!((p.in_contact, p.panel), (q.in_contact, q.panel), "a candidate's contact");
+            assert!((p.force - q.force).length() <= 1e-6 * force_scale, "a candidate's force");
+        }
+        eprintln!("candidate lists agree: {} elements, {} triangles", x.active.len(), x.triangles.len());
+    }
+}
+
 /// The energy budget of a GPU run is the CPU's to rounding: every column of the ledger, the
 /// stored energies, and the residual. `busy` names the columns the run must have booked.
 fn ledgers_agree(on_cpu: &World, on_gpu: &World, busy: &[&str]) {
@@ -245,6 +270,11 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> (u64, u64) {
     gpu.sync(&mut on_gpu).unwrap();
     let force_scale = on_cpu.particles.forces.iter().map(|f| f.length()).fold(0.0, f64::max);
     lists_agree(&on_cpu, &on_gpu, force_scale, crushing_strength.is_none());
+    candidates_agree(&on_cpu, &on_gpu, force_scale);
+    // Every search after the first (the host's, at the first upload) is the device's, except
+    // after a reorder, where the host has the positions.
+    eprintln!("{} candidate searches on the device", gpu.device_searches());
+    assert!(gpu.device_searches() > 10, "the device found the candidates");
     assert!(worst <= 1e-6 * scale, "load sums differ by {worst:.3e} of {scale:.3e}");
     let moved = on_cpu
         .particles
