@@ -9,14 +9,21 @@ fn root() -> PathBuf {
 }
 
 /// Runs the binary with calibrations cached in a per-process directory (never the user's cache).
+/// The command, run from the repository. On Mesa's lavapipe a GPU run's shaders run on the
+/// command's own thread (LP_NUM_THREADS=0, which other drivers ignore): the tests run two at a
+/// time on two cores, where lavapipe's worker threads would only contend with the other test.
+fn binary() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_icetank"));
+    if std::env::var_os("LP_NUM_THREADS").is_none() {
+        c.env("LP_NUM_THREADS", "0");
+    }
+    c.current_dir(root());
+    c
+}
+
 fn icetank(args: &[&str]) -> Output {
     let cache = std::env::temp_dir().join(format!("icetank-cli-{}-cache", std::process::id()));
-    Command::new(env!("CARGO_BIN_EXE_icetank"))
-        .args(args)
-        .env("ICETANK_CACHE_DIR", cache)
-        .current_dir(root())
-        .output()
-        .unwrap()
+    binary().args(args).env("ICETANK_CACHE_DIR", cache).output().unwrap()
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -349,7 +356,7 @@ fn a_killed_run_resumes_bit_identically() {
     let mut args =
         vec!["run", "cases/cssrc/202.toml", "--quiet", "--out", killed.to_str().unwrap(), "--checkpoint-every", "0.05"];
     args.extend_from_slice(TINY);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_icetank")).args(&args).current_dir(root()).spawn().unwrap();
+    let mut child = binary().args(&args).spawn().unwrap();
     // Wait for a checkpoint beyond the first, then SIGKILL.
     let t0 = std::time::Instant::now();
     while !killed.join("checkpoint.prev.bin").exists() {
@@ -885,10 +892,9 @@ fn gpu_present() -> Option<Output> {
 
 #[test]
 fn without_a_qualifying_gpu_the_gpu_backend_is_refused_naming_what_was_found() {
-    let out = Command::new(env!("CARGO_BIN_EXE_icetank"))
+    let out = binary()
         .args(["check", "cases/cssrc/202.toml", "--preset", "smoke", "--backend", "gpu"])
         .env("VK_ICD_FILENAMES", "/nonexistent.json")
-        .current_dir(root())
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
@@ -945,7 +951,7 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
         vec!["run", "cases/cssrc/202.toml", "--quiet", "--out", killed.to_str().unwrap(), "--checkpoint-every", "0.05"];
     args.extend_from_slice(TINY);
     args.extend_from_slice(&["--backend", "gpu"]);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_icetank")).args(&args).current_dir(root()).spawn().unwrap();
+    let mut child = binary().args(&args).spawn().unwrap();
     let t0 = std::time::Instant::now();
     while !killed.join("checkpoint.prev.bin").exists() {
         std::thread::sleep(std::time::Duration::from_millis(20));

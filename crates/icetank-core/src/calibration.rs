@@ -829,12 +829,17 @@ mod tests {
         BondParameters { modulus: 1e6, ..bonds(strength) }
     }
 
-    /// The 2-layer sheet (h = 0.03 m, E_p = 1 MPa, unbreakable) and its plate test, run once
-    /// for the tests that need it.
+    /// The 2-layer floating sheet, h = 0.03 m.
+    fn two_layers() -> Specimen {
+        Specimen { density: 924.0, ..Specimen::new(crate::lattice::radius_for_layers(0.03, 2), 2) }
+    }
+
+    /// The 2-layer sheet (E_p = 1 MPa, unbreakable) and its plate test, run once for the tests
+    /// that need it.
     fn sheet() -> (Specimen, PlateResult) {
         static PLATE: std::sync::OnceLock<(Specimen, PlateResult)> = std::sync::OnceLock::new();
         *PLATE.get_or_init(|| {
-            let s = Specimen { density: 924.0, ..Specimen::new(crate::lattice::radius_for_layers(0.03, 2), 2) };
+            let s = two_layers();
             (s, plate_deflection(soft(1e12), &s).unwrap().0)
         })
     }
@@ -922,8 +927,10 @@ mod tests {
     #[test]
     fn a_modulus_target_fits_the_element_modulus_by_the_plate_test() {
         // The basin's route to E: the plate-deflection test on the floating sheet, with
-        // E_p ← E_p E_target / E; the strengths are fitted at the same time.
-        let s = Specimen { method: Method::Cantilever, ..sheet().0 };
+        // E_p ← E_p E_target / E; the strengths are fitted at the same time. The beams break
+        // in half a second, not one: the fit of E is what is tested here, and it lands on the
+        // same E (1.2204 MPa, E_p 1.4907 MPa) in the same three iterations either way.
+        let s = Specimen { method: Method::Cantilever, loading_time: 0.5, ..two_layers() };
         let (flexural, modulus) = (30e3, 1.2e6);
         let t = Targets { flexural: Some(flexural), compressive: None, modulus: Some(modulus) };
         let c = calibrate(soft(40e3), &s, &t, 0.03, 6).unwrap();

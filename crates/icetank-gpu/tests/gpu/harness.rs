@@ -9,6 +9,7 @@ use icetank_core::stepper::{CpuStepper, Stepper};
 use icetank_gpu::{Gpu, GpuStepper};
 
 pub fn gpu() -> Option<GpuStepper> {
+    single_threaded_lavapipe();
     match Gpu::open() {
         Ok(gpu) => Some(GpuStepper::new(gpu).expect("the kernels build")),
         Err(e) => {
@@ -19,6 +20,24 @@ pub fn gpu() -> Option<GpuStepper> {
             None
         }
     }
+}
+
+/// Mesa's lavapipe runs each dispatch on worker threads of its own, as many as there are
+/// cores. The tests run two at a time on two cores, where those workers only contend with the
+/// other test, and a step of a few thousand elements costs the threads' handoff more than its
+/// shaders: lavapipe runs each test's shaders on the test's own thread (LP_NUM_THREADS=0,
+/// which other drivers ignore), unless the caller chose otherwise. On 2 cores this binary
+/// took 134 s so, against 167 s with lavapipe's workers.
+fn single_threaded_lavapipe() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if std::env::var_os("LP_NUM_THREADS").is_none() {
+            // SAFETY: the driver reads the variable when a GPU opens, and every GPU of these
+            // tests opens through `gpu()`, after this (the Once holds the others back); the
+            // tests read the environment only through std, which locks it.
+            unsafe { std::env::set_var("LP_NUM_THREADS", "0") };
+        }
+    });
 }
 
 /// The CPU stepper, then the GPU one when there is one.
