@@ -1396,6 +1396,9 @@ impl Stepper for GpuStepper {
         if self.stale && self.resident == Some(stamp(world)) {
             self.download_all(world)?;
             self.stale = false;
+            // The world's contact list is the device's now, and so is its length: the device
+            // still holds this world, and the next advance takes nothing up.
+            self.resident = Some(stamp(world));
         }
         Ok(())
     }

@@ -397,7 +397,9 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
     assert!(held.kinetic > 0.0 && held.elastic > 0.0, "the towed sheet moves and is strained: {held:?}");
     assert_eq!(lazy.energy_state(&mut a).unwrap(), held, "the device sums in a fixed order");
     assert_ne!(a.particles.forces, b.particles.forces, "the forces stayed on the device");
+    let listed = a.neighbours.contacts.len();
     lazy.sync(&mut a).unwrap();
+    assert_ne!(a.neighbours.contacts.len(), listed, "the sync brings the device's newer contact list");
     let (on_device, on_host) = (lazy.state_summary(&a).unwrap(), a.state_summary());
     eprintln!("the guards' summary, device against host: {on_device:?} / {on_host:?}");
     assert!(on_host.worst_overlap > 0.0 && on_host.all_finite, "spheres touch: {on_host:?}");
@@ -420,6 +422,14 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
     assert_eq!(a.neighbours.contacts.outputs, b.neighbours.contacts.outputs);
     assert_eq!(a.structures[0].outputs, b.structures[0].outputs);
     assert_eq!(a.energy, b.energy, "the energy ledger comes back on sync");
+    // After a sync the device still holds the world's state (whose list is the device's now):
+    // the run goes on without taking the whole state up again.
+    let uploads = lazy.whole_uploads();
+    lazy.advance(&mut a, 100, &mut []).unwrap();
+    whole.advance(&mut b, 100, &mut []).unwrap();
+    assert_eq!(lazy.whole_uploads(), uploads, "a synced run goes on from the device's state");
+    lazy.sync(&mut a).unwrap();
+    assert_eq!(a.particles.positions, b.particles.positions);
 
     // The same change to both worlds at the same step.
     for w in [&mut a, &mut b] {
