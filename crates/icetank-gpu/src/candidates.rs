@@ -7,6 +7,7 @@
 use crate::device::{Gpu, WORKGROUP, groups, scratch_buffer, storage_group, storage_layout};
 use crate::lists::pipelines;
 use crate::scan::Scan;
+use crate::stepper::{MESH_HISTORY, MESH_OUTPUT};
 use icetank_core::{Vec3, World};
 
 /// Floats of the finder's parameters before the structures' (C_FIRST in candidates.wgsl) and
@@ -15,7 +16,7 @@ const FIRST: usize = 4;
 const PER: usize = 16;
 /// Floats per candidate of the structures' dynamic buffer: the history, then the output
 /// (mesh_layout.wgsl).
-const DYN_PER_CANDIDATE: u64 = 4 + 17;
+const DYN_PER_CANDIDATE: u64 = (MESH_HISTORY + MESH_OUTPUT) as u64;
 
 /// The step's buffers the finder binds: state, props, the meshes' topology, geometry and
 /// dynamic state.
@@ -35,6 +36,16 @@ impl ListSize {
     pub fn words(self) -> u64 {
         2 * self.active as u64 + 1 + self.triangles as u64
     }
+
+    /// Floats of the list's history and outputs in the dynamic buffer.
+    pub fn floats(self) -> u64 {
+        DYN_PER_CANDIDATE * self.active as u64
+    }
+}
+
+/// Words and floats of new lists of `sizes`, all structures'.
+fn lengths(sizes: &[ListSize]) -> (u64, u64) {
+    (sizes.iter().map(|s| s.words()).sum(), sizes.iter().map(|s| s.floats()).sum())
 }
 
 struct Scratch {
@@ -184,7 +195,7 @@ impl CandidateFinder {
                 q[14] = (topo + 2 * size.active as u64 + 1) as f64;
                 q[15] = dynamic as f64;
                 topo += size.words();
-                dynamic += DYN_PER_CANDIDATE * size.active as u64;
+                dynamic += size.floats();
             }
         }
         p
@@ -232,9 +243,7 @@ impl CandidateFinder {
         step: &StepBuffers,
     ) {
         let shape = (world.structures.len(), world.particles.len());
-        let topo: u64 = sizes.iter().map(|s| s.words()).sum();
-        let dynamic: u64 = sizes.iter().map(|s| DYN_PER_CANDIDATE * s.active as u64).sum();
-        self.bind(gpu, shape, (topo, dynamic), step);
+        self.bind(gpu, shape, lengths(sizes), step);
         let s = self.scratch();
         gpu.queue.write_buffer(&s.params, 0, bytemuck::cast_slice(&Self::parameters(world, due, sizes)));
         // A list with no candidate still has its one start, 0.
@@ -247,8 +256,7 @@ impl CandidateFinder {
     /// lengths in bytes.
     pub fn new_lists(&self, sizes: &[ListSize]) -> [(&wgpu::Buffer, u64); 2] {
         let s = self.scratch();
-        let topo: u64 = sizes.iter().map(|s| s.words()).sum();
-        let dynamic: u64 = sizes.iter().map(|s| DYN_PER_CANDIDATE * s.active as u64).sum();
+        let (topo, dynamic) = lengths(sizes);
         [(&s.new_topo, 4 * topo), (&s.new_dyn, 8 * dynamic)]
     }
 }

@@ -137,8 +137,8 @@ const BOOKED: usize = 7;
 const SUMMARY: usize = 14;
 /// Floats per structure candidate in mesh_dyn: the history (4), then the output (OUTPUT in
 /// mesh.wgsl).
-const MESH_HISTORY: usize = 4;
-const MESH_OUTPUT: usize = 17;
+pub(crate) const MESH_HISTORY: usize = 4;
+pub(crate) const MESH_OUTPUT: usize = 17;
 
 /// The passes, each a kernel of its own `.wgsl` file.
 #[derive(Clone, Copy, Debug)]
@@ -1825,7 +1825,7 @@ fn candidate_headers(world: &World, sizes: &[ListSize]) -> Vec<[u32; 6]> {
         .map(|z| {
             let h = [topo, z.active, topo + z.active, topo + 2 * z.active + 1, dynamic, dynamic + 4 * z.active];
             topo += z.words() as u32;
-            dynamic += (MESH_HISTORY + MESH_OUTPUT) as u32 * z.active;
+            dynamic += z.floats() as u32;
             h
         })
         .collect()
