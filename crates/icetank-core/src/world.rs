@@ -1254,6 +1254,7 @@ impl World {
             if !self.bonds.intact[k] {
                 continue;
             }
+            let p = &self.particles;
             let (a, b) = (self.bonds.a[k] as usize, self.bonds.b[k] as usize);
             let length = p.positions[a].distance(p.positions[b]);
             let rest = self.bonds.rest_lengths[k];
@@ -1265,20 +1266,37 @@ impl World {
                 rest,
                 length,
             );
-            self.bonds.intact[k] = false;
-            self.bonds.outputs[k] = BondOutput::default();
-            self.bonds.intact_count -= 1;
-            self.broken += 1;
-            self.breaks.push(BondBreak {
-                time: self.time,
-                labels: (p.labels[a], p.labels[b]),
-                position: 0.5 * (p.positions[a] + p.positions[b]),
-                mode: crate::bonds::BreakMode::Crushing,
-                normal_stress: 0.0,
-                shear_stress: 0.0,
-            });
+            let midpoint = 0.5 * (p.positions[a] + p.positions[b]);
+            self.book_bond_crushed(k, midpoint);
         }
         self.energy.crushing += held;
+        self.book_crushed_away(i);
+    }
+
+    /// Books intact bond `k` as broken by the crushing away of one of its elements, at the
+    /// midpoint of its elements, at the world's time: its flag, its output, the counts, the
+    /// log. [`World::crush_away`] books its bonds here, and a stepper that crushes elsewhere
+    /// (the GPU's) books those it broke.
+    pub fn book_bond_crushed(&mut self, k: usize, midpoint: Vec3) {
+        let (a, b) = (self.bonds.a[k] as usize, self.bonds.b[k] as usize);
+        self.bonds.intact[k] = false;
+        self.bonds.outputs[k] = BondOutput::default();
+        self.bonds.intact_count -= 1;
+        self.broken += 1;
+        self.breaks.push(BondBreak {
+            time: self.time,
+            labels: (self.particles.labels[a], self.particles.labels[b]),
+            position: midpoint,
+            mode: crate::bonds::BreakMode::Crushing,
+            normal_stress: 0.0,
+            shear_stress: 0.0,
+        });
+    }
+
+    /// Books element `i` as crushed away, once the energy it held is booked and its bonds are
+    /// broken: its kind, its motion stopped, the count and the mass. [`World::crush_away`]
+    /// books its elements here, and so does a stepper that crushes elsewhere.
+    pub fn book_crushed_away(&mut self, i: usize) {
         self.crushed.0 += 1;
         self.crushed.1 += self.particles.masses[i];
         let p = &mut self.particles;

@@ -10,27 +10,25 @@
 //! On the GPU, every step: the half kick and drift, the sphere–sphere contact pass, the bond
 //! pass with failure, the per-element gather of gravity, applied loads, bonds, contacts, the
 //! tank's planes and the water, the second half kick, the Verlet-list trigger, the
-//! sphere–mesh contacts of the structures with their loads, and the crushing of elements.
+//! sphere–mesh contacts of the structures with their loads, and the crushing of contacts.
 //! On the GPU too, at events: the neighbour-list rebuild when anything has moved half the skin
 //! (a cell sort over the elements' bounds, each element's pairs sorted, the tangential history
 //! carried over, the incidence binned and sorted: the CPU's list, pair for pair), the
 //! incidence again when failed bonds join the contact list, and the structures' triangle
 //! candidates (after each rebuild, and when a structure has moved half the skin: the CPU's
-//! lists, element for element).
+//! lists, element for element), and the elements crushed away (their energy booked, their
+//! bonds broken, in the CPU's order; the host books their log).
 //! The locality reorder (every `reorder_every` rebuilds) is shared: the host sorts its copy of
 //! the world by cell from the device's positions, and the device's buffers follow the order it
 //! sends.
 //! On the host, at events: the candidates after a reorder (the host has the positions then),
-//! the bookkeeping of a bond failure, and an element crushed away. The host acts with the CPU engine's own code and what
-//! it changed goes up again.
+//! and the bookkeeping of a bond failure and of an element crushed away, from their records:
+//! the failure log, the pairs that join the contact list.
 //!
 //! The energy budget is booked on the GPU too: each element books its share of the step
 //! (its bonds' and contacts' dashpots, sliding, crushing and fracture, its walls, water and
 //! applied load, the structures' work), and a fixed tree adds the step's sum to the ledger,
 //! which comes back with the rest of the state.
-//!
-//! ## Not yet on the GPU
-//! The removal of an element crushed away: the host does it at events.
 //!
 //! ## Determinism
 //! No floating-point atomics: every element gathers its own entries in a fixed order, bond
@@ -42,6 +40,7 @@
 mod candidates;
 pub mod device;
 mod lists;
+pub mod motion;
 mod reorder;
 mod scan;
 pub mod stepper;

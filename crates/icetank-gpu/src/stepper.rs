@@ -7,16 +7,17 @@
 //! steps ran, why the recording stopped); at an event the device rebuilds the contact list
 //! itself (lists.rs), after renumbering its buffers in the order the host sorted the elements
 //! into when the rebuild reorders them (reorder.rs), and finds the structures' candidates
-//! (candidates.rs); for the rest (a bond failed, an element crushed away) what the host needs
-//! comes down, the host does what the CPU step would, and what it changed goes up again. The
-//! world's copies of the contact list and of the candidate lists follow the device's at the
-//! next download of their history. At the
-//! end the dynamic state comes down (only the motion when lazy, the rest on `sync`) and the
-//! host runs the step's guards.
+//! (candidates.rs); a bond failure comes down as its record and its pair goes up into the
+//! contact list; elements crushed away are taken out on the device, and only its log comes
+//! down (crush.wgsl). The world's copies of the contact list and of the candidate lists follow
+//! the device's at the next download of their history. The structures' motion goes up once for
+//! each step, into a ring (motion.rs). At the end the dynamic state comes down (nothing when
+//! lazy: the rest on `sync`) and the host runs the step's guards.
 
 use crate::candidates::{self, CandidateFinder, ListSize};
 use crate::device::{Gpu, WORKGROUP, groups, storage_group, storage_layout};
 use crate::lists::{Grid, ListBuilder, StepBuffers};
+use crate::motion::{MOTION_RING, MotionRing, ring_slot, same_bits};
 use crate::reorder::{Renumbering, Rows};
 use bytemuck::{Pod, Zeroable};
 use icetank_core::bonds::{BondBreak, BondOutput, BondState, BreakMode};
@@ -31,18 +32,23 @@ use std::f64::consts::PI;
 
 /// Steps recorded into one submission at most: the host reads the control block once per
 /// batch, so this bounds how long it waits before it learns of an event.
-const BATCH: u64 = 256;
+pub(crate) const BATCH: u64 = 256;
 
 /// Why the recording stopped (Control.halt in common.wgsl).
 const HALT_REBUILD: u32 = 1;
 /// A rebuild after an element moved 10 r_max, or to a non-finite position.
 const HALT_SUSPECT: u32 = 3;
 const HALT_EVENT: u32 = 2;
+/// The crushing's log cannot hold the elements due and what they would change (crush.wgsl).
+const HALT_LOG_FULL: u32 = 4;
 /// Why a step halted with HALT_EVENT (bits of Control.pending): an element is to be crushed
 /// away (a bond failed is the other bit).
 const PENDING_CRUSH: u32 = 2;
-/// Floats per failure record (bonds.wgsl).
+/// Floats per failure record (bonds.wgsl), and per record of the crushing's log (crush.wgsl).
 const FAILURE_FIELDS: usize = 8;
+/// The kind of a record of the crushing's log that says a bond broke (the other: an element
+/// went).
+const CRUSHED_BOND: f64 = 3.0;
 
 /// The constants of the step, field for field the `Params` of common.wgsl.
 #[repr(C)]
@@ -90,6 +96,12 @@ struct Control {
     pending: u32,
     step: u32,
     failures: u32,
+    first: u32,
+}
+
+impl Control {
+    /// Bytes of what the batch writes (halt, pending, step, failures): all a batch reads back.
+    const OUTCOME: usize = 16;
 }
 
 /// Every buffer of the step, in binding order (common.wgsl).
@@ -160,9 +172,11 @@ enum Pass {
     HeldTotal,
     Summarise,
     SummaryTotal,
+    CrushFlag,
+    CrushAway,
 }
 
-const PASSES: [(Pass, &str, &str); 17] = [
+const PASSES: [(Pass, &str, &str); 19] = [
     (Pass::KickDrift, "integrate", "kick_drift"),
     (Pass::Watch, "neighbours", "watch"),
     (Pass::Contacts, "contacts", "contacts"),
@@ -173,13 +187,15 @@ const PASSES: [(Pass, &str, &str); 17] = [
     (Pass::Mesh, "mesh", "mesh"),
     (Pass::MeshApply, "mesh", "mesh_apply"),
     (Pass::MeshLoad, "mesh", "mesh_load"),
-    (Pass::CrushWatch, "integrate", "crush_watch"),
+    (Pass::CrushWatch, "crush", "crush_watch"),
     (Pass::LedgerTotal, "energy", "ledger_total"),
     (Pass::SetReference, "neighbours", "set_reference"),
     (Pass::Held, "energy", "held"),
     (Pass::HeldTotal, "energy", "held_total"),
     (Pass::Summarise, "guards", "summarise"),
     (Pass::SummaryTotal, "guards", "summary_total"),
+    (Pass::CrushFlag, "crush", "crush_flag"),
+    (Pass::CrushAway, "crush", "crush_away"),
 ];
 
 fn kernel_source(file: &str) -> String {
@@ -192,11 +208,18 @@ fn kernel_source(file: &str) -> String {
         "mesh" => include_str!("kernels/mesh.wgsl"),
         "energy" => include_str!("kernels/energy.wgsl"),
         "guards" => include_str!("kernels/guards.wgsl"),
+        "crush" => include_str!("kernels/crush.wgsl"),
         other => unreachable!("no kernel file {other}"),
     };
-    let geometry = if file == "mesh" { include_str!("kernels/geometry.wgsl") } else { "" };
+    // What a pass file builds on: the mesh's the triangles' geometry, the crushing the
+    // energies held.
+    let before = match file {
+        "mesh" => include_str!("kernels/geometry.wgsl"),
+        "crush" => include_str!("kernels/energy.wgsl"),
+        _ => "",
+    };
     format!(
-        "{}\n{}\n{}\n{geometry}\n{body}",
+        "{}\nconst MOTION_RING: u32 = {MOTION_RING}u;\n{}\n{}\n{before}\n{body}",
         include_str!("kernels/scalar.wgsl"),
         include_str!("kernels/common.wgsl"),
         include_str!("kernels/mesh_layout.wgsl")
@@ -269,6 +292,10 @@ pub struct GpuStepper {
     /// The device's candidate lists are newer than the world's: the next download of their
     /// history brings them first.
     candidates_stale: std::cell::Cell<bool>,
+    /// The structures' motion that mesh_motion's ring holds: a batch writes only the rest.
+    motion_sent: std::cell::RefCell<MotionRing>,
+    /// Each structure's accumulated load as mesh_motion holds it, when the host knows it.
+    sums_sent: std::cell::RefCell<Vec<[f64; 7]>>,
 }
 
 /// What a stepper has moved between host and device, bytes.
@@ -386,6 +413,8 @@ impl GpuStepper {
             finder,
             candidate_sizes: Vec::new(),
             candidates_stale: Default::default(),
+            motion_sent: std::cell::RefCell::new(MotionRing::new(0)),
+            sums_sent: Default::default(),
         })
     }
 
@@ -881,6 +910,10 @@ impl GpuStepper {
         if slots.contains(&Slot::Failures) {
             self.failure_capacity = capacity;
         }
+        if slots.contains(&Slot::MeshMotion) {
+            *self.motion_sent.get_mut() = MotionRing::new(world.structures.len());
+            self.sums_sent.get_mut().clear();
+        }
         Ok(())
     }
 
@@ -960,28 +993,23 @@ impl GpuStepper {
         Ok(())
     }
 
-    /// Records `full` whole steps (the first one from its contact pass on when `resume`),
-    /// then, when `open_end`, the opening (half kick, drift, list check) of one more; submits
-    /// them and returns the control block and each structure's accumulated and last loads.
+    /// Records the `full` whole steps of `plan`, which start at step `first` (the first one
+    /// from its contact pass on when `resume`), then, when the plan has an open end, the
+    /// opening (half kick, drift, list check) of one more; submits them and returns the
+    /// control block and each structure's accumulated and last loads.
     fn run_batch(
         &self,
-        full: u64,
+        first: u64,
+        plan: &Plan,
         resume: bool,
-        open_end: bool,
-        motion: &[Vec<f64>],
         sums: &[[f64; 7]],
     ) -> Result<(Control, Vec<[f64; 14]>), StepperError> {
+        let (full, open_end, motion) = (plan.full, plan.open_end, &plan.motion);
         let queue = &self.gpu.queue;
-        queue.write_buffer(&self.buffers[Slot::Control as usize], 0, bytemuck::bytes_of(&Control::default()));
+        let control = Control { first: ring_slot(first) as u32, ..Control::default() };
+        queue.write_buffer(&self.buffers[Slot::Control as usize], 0, bytemuck::bytes_of(&control));
         self.count(std::mem::size_of::<Control>() as u64, 0);
-        // Each structure's sums and the motion of the steps this batch records, at its stride;
-        // the rest of its stride is left as it was.
-        for (s, (m, sum)) in motion.iter().zip(sums).enumerate() {
-            let kinematics: Vec<f64> = sum.iter().copied().chain([0.0; 7]).chain(m.iter().copied()).collect();
-            let at = (s * motion_stride() * 8) as u64;
-            queue.write_buffer(&self.buffers[Slot::MeshMotion as usize], at, bytemuck::cast_slice(&kinematics));
-            self.count(8 * kinematics.len() as u64, 0);
-        }
+        self.send_motion(first, motion, sums);
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
@@ -1020,10 +1048,10 @@ impl GpuStepper {
         self.reference_due.set(false);
         // The control block, and of each structure only its two loads (14 floats).
         let kinematics = &self.buffers[Slot::MeshMotion as usize];
-        let mut ranges = vec![(&self.buffers[Slot::Control as usize], 0, std::mem::size_of::<Control>())];
+        let mut ranges = vec![(&self.buffers[Slot::Control as usize], 0, Control::OUTCOME)];
         ranges.extend((0..motion.len()).map(|s| (kinematics, (s * motion_stride() * 8) as u64, 14 * 8)));
         let got = self.read_ranges(&ranges)?;
-        let loads = got[1..]
+        let loads: Vec<[f64; 14]> = got[1..]
             .iter()
             .map(|bytes| {
                 let mut l = [0.0; 14];
@@ -1031,7 +1059,36 @@ impl GpuStepper {
                 l
             })
             .collect();
-        Ok((bytemuck::pod_read_unaligned(&got[0]), loads))
+        *self.sums_sent.borrow_mut() = loads.iter().map(|l| l[..7].try_into().expect("7 sums")).collect();
+        let [halt, pending, step, failures]: [u32; 4] = bytemuck::pod_read_unaligned(&got[0]);
+        Ok((Control { halt, pending, step, failures, ..control }, loads))
+    }
+
+    /// Writes into mesh_motion what the device does not hold yet: each structure's sums, and
+    /// the position and velocity at each step of the batch from step `first` on, in runs of
+    /// ring slots (the last load is the device's to write).
+    fn send_motion(&self, first: u64, motion: &[Vec<[f64; 6]>], sums: &[[f64; 7]]) {
+        let queue = &self.gpu.queue;
+        let buffer = &self.buffers[Slot::MeshMotion as usize];
+        let mut sums_sent = self.sums_sent.borrow_mut();
+        let known = sums_sent.len() == sums.len() && sums_sent.iter().zip(sums).all(|(a, b)| same_bits(a, b));
+        if !known {
+            for (s, sum) in sums.iter().enumerate() {
+                queue.write_buffer(buffer, (s * motion_stride() * 8) as u64, bytemuck::cast_slice(sum));
+                self.count(8 * 7, 0);
+            }
+            *sums_sent = sums.to_vec();
+        }
+        let mut sent = self.motion_sent.borrow_mut();
+        for (start, end) in sent.missing(first, motion) {
+            let slot = ring_slot(first + start as u64);
+            for (s, m) in motion.iter().enumerate() {
+                let at = ((s * motion_stride() + 14 + 6 * slot) * 8) as u64;
+                queue.write_buffer(buffer, at, bytemuck::cast_slice(&m[start..end]));
+                self.count(8 * 6 * (end - start) as u64, 0);
+            }
+            sent.record(first, motion, start..end);
+        }
     }
 
     /// Records pass `p` over its items (none when it has none).
@@ -1044,6 +1101,7 @@ impl GpuStepper {
             | Pass::Gather
             | Pass::Kick
             | Pass::CrushWatch
+            | Pass::CrushFlag
             | Pass::SetReference
             | Pass::Held
             | Pass::Summarise => z.particles,
@@ -1052,7 +1110,7 @@ impl GpuStepper {
             Pass::Mesh => z.candidates,
             Pass::MeshApply => z.particles * with_mesh as u32,
             Pass::MeshLoad => z.structures,
-            Pass::EndOfStep | Pass::LedgerTotal | Pass::HeldTotal | Pass::SummaryTotal => 1,
+            Pass::EndOfStep | Pass::LedgerTotal | Pass::HeldTotal | Pass::SummaryTotal | Pass::CrushAway => 1,
         };
         if items == 0 {
             return;
@@ -1113,39 +1171,52 @@ impl GpuStepper {
         })
     }
 
-    /// Crushes elements away on the host (World::crush_away) from what it reads: the motion,
-    /// the bonds' state, the contacts' and candidates' history and the ledger come down (the
-    /// host's bond flags are current); what it changed goes up, entry by entry: the crushed
-    /// elements' kind and motion, their bonds' flag and output, and the ledger's sums.
-    /// `step_start` is the time the step began: World::step crushes before its clock moves on,
-    /// and the failures' records carry that time.
-    fn crush_on_host(&mut self, world: &mut World, step_start: f64) -> Result<(), StepperError> {
-        self.download(world, &[Slot::State, Slot::BondState, Slot::ContactHist, Slot::MeshDyn, Slot::Ledger])?;
-        let kinds_before = world.particles.kinds.clone();
-        let intact_before = world.bonds.intact.clone();
-        let step_end = std::mem::replace(&mut world.time, step_start);
-        world.crush_away();
-        world.time = step_end;
-        let queue = &self.gpu.queue;
-        let write = |slot: Slot, at: usize, bytes: &[u8]| {
-            queue.write_buffer(&self.buffers[slot as usize], at as u64, bytes);
-            self.count(bytes.len() as u64, 0);
+    /// Crushes the elements due away on the device (crush.wgsl), once the step's failed bonds
+    /// have joined the contact list, and books its log on the host as World::crush_away does
+    /// (the bonds it broke, at the step's start time, then the elements), where the device has
+    /// booked the energy they held and changed their state: only the control block and the log
+    /// come back.
+    fn crush_on_device(&mut self, world: &mut World, step_start: f64) -> Result<(), StepperError> {
+        let records = loop {
+            let queue = &self.gpu.queue;
+            queue.write_buffer(&self.buffers[Slot::Control as usize], 0, bytemuck::bytes_of(&Control::default()));
+            self.count(std::mem::size_of::<Control>() as u64, 0);
+            let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+            {
+                let mut pass = encoder.begin_compute_pass(&Default::default());
+                pass.set_bind_group(0, self.bind_group.as_ref(), &[]);
+                self.dispatch(&mut pass, Pass::CrushFlag);
+                self.dispatch(&mut pass, Pass::CrushAway);
+            }
+            queue.submit([encoder.finish()]);
+            let got = self.read_ranges(&[(&self.buffers[Slot::Control as usize], 0, Control::OUTCOME)])?;
+            let [halt, _, _, records]: [u32; 4] = bytemuck::pod_read_unaligned(&got[0]);
+            if halt != HALT_LOG_FULL {
+                break records;
+            }
+            // Nothing changed: the log doubles (its records need not be kept) and the
+            // crushing runs again.
+            let capacity = 2 * self.failure_capacity;
+            self.reserve(Slot::Failures, (capacity * FAILURE_FIELDS * 8) as u64, 0)?;
+            let at = std::mem::offset_of!(Params, failure_capacity) as u64;
+            self.gpu.queue.write_buffer(
+                &self.buffers[Slot::Params as usize],
+                at,
+                bytemuck::bytes_of(&(capacity as f64)),
+            );
+            self.count(8, 0);
+            self.failure_capacity = capacity;
         };
-        let kinds = &world.particles.kinds;
-        for i in (0..kinds.len()).filter(|&i| kinds[i] != kinds_before[i]) {
-            write(Slot::Kinds, 4 * i, bytemuck::bytes_of(&kind(kinds[i])));
-            let p = &world.particles;
-            let motion = reals(p.velocities[i].to_array().into_iter().chain(p.angular_velocities[i].to_array()));
-            write(Slot::State, 8 * (9 * i + 3), &motion);
+        let got = self.read(&[(Slot::Failures, records as usize * FAILURE_FIELDS * 8)])?;
+        let log: Vec<f64> = bytemuck::pod_collect_to_vec(&got[0]);
+        let step_end = std::mem::replace(&mut world.time, step_start);
+        for r in log.chunks(FAILURE_FIELDS) {
+            match r[2] {
+                CRUSHED_BOND => world.book_bond_crushed(r[0] as usize, Vec3::new(r[5], r[6], r[7])),
+                _ => world.book_crushed_away(r[0] as usize),
+            }
         }
-        let intact = &world.bonds.intact;
-        for k in (0..intact.len()).filter(|&k| intact[k] != intact_before[k]) {
-            write(Slot::BondIntact, 4 * k, bytemuck::bytes_of(&(intact[k] as u32)));
-            write(Slot::BondOut, 48 * k, &[0; 48]);
-        }
-        let e = world.energy;
-        let sums = [e.work, e.bond_damping, e.contact_damping, e.friction, e.drag, e.fracture, e.crushing];
-        write(Slot::Ledger, 0, bytemuck::cast_slice(&sums));
+        world.time = step_end;
         Ok(())
     }
 
@@ -1215,7 +1286,8 @@ impl GpuStepper {
 struct Plan {
     full: u64,
     open_end: bool,
-    motion: Vec<Vec<f64>>,
+    /// By structure, then by step of the batch.
+    motion: Vec<Vec<[f64; 6]>>,
 }
 
 fn plan(world: &World, most: u64, resume: bool) -> Plan {
@@ -1238,13 +1310,13 @@ fn plan(world: &World, most: u64, resume: bool) -> Plan {
                 .any(|(s, pose)| s.candidates.built_at.is_none_or(|at| at.distance(pose.0) > half_skin));
             if due {
                 for (m, pose) in motion.iter_mut().zip(&poses) {
-                    m.extend(pose.0.to_array().into_iter().chain(pose.1.to_array()));
+                    m.push(pose_floats(pose));
                 }
                 return Plan { full, open_end: true, motion };
             }
         }
         for (m, pose) in motion.iter_mut().zip(&poses) {
-            m.extend(pose.0.to_array().into_iter().chain(pose.1.to_array()));
+            m.push(pose_floats(pose));
         }
         t += dt;
         full += 1;
@@ -1252,10 +1324,14 @@ fn plan(world: &World, most: u64, resume: bool) -> Plan {
     Plan { full, open_end: false, motion }
 }
 
+fn pose_floats((position, velocity): &(Vec3, Vec3)) -> [f64; 6] {
+    [position.x, position.y, position.z, velocity.x, velocity.y, velocity.z]
+}
+
 /// Floats per structure in mesh_motion: the accumulated and the last load (7 each), then a
-/// position and velocity for every step a batch can record (one more for an open end).
+/// position and velocity for each slot of the ring.
 fn motion_stride() -> usize {
-    14 + 6 * (BATCH as usize + 1)
+    14 + 6 * MOTION_RING
 }
 
 impl Stepper for GpuStepper {
@@ -1294,7 +1370,7 @@ impl Stepper for GpuStepper {
             // A batch ends at the next step the guards run at, as World::step runs them.
             let to_guard = guard_every - world.steps % guard_every;
             let plan = plan(world, (steps - done).min(BATCH).min(to_guard), resume);
-            let (control, loads) = self.run_batch(plan.full, resume, plan.open_end, &plan.motion, &sums)?;
+            let (control, loads) = self.run_batch(world.steps, &plan, resume, &sums)?;
             let completed = control.step as u64;
             // Host-side structures follow the steps that ran (the resumed one moved already).
             // The last step's start time is what its crushing records carry.
@@ -1362,7 +1438,7 @@ impl Stepper for GpuStepper {
                     if !pairs.is_empty() {
                         self.append_contacts(world, &pairs)?;
                     }
-                    self.crush_on_host(world, last_start)?;
+                    self.crush_on_device(world, last_start)?;
                 }
                 other => return Err(device_error(format!("the control block reads halt = {other}"))),
             }

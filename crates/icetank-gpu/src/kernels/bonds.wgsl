@@ -13,12 +13,6 @@ const TENSILE: Real = 1.0lf;
 const SHEAR: Real = 2.0lf;
 const CRUSHING: Real = 3.0lf;
 
-fn zero_output(k: u32) {
-    for (var c = 0u; c < 6u; c++) {
-        bond_out[6u * k + c] = 0.0lf;
-    }
-}
-
 @compute @workgroup_size(64)
 fn bonds(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let k = item(gid, groups);
@@ -80,7 +74,7 @@ fn bonds(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
             mode = TENSILE;
         }
         bond_intact[k] = 0u;
-        zero_output(k);
+        zero_bond_output(k);
         let held = bond_stored_energy(normal_force, shear_force, twist_moment, bend_moment, kn, ks, area, polar, bend_inertia);
         let pressed = max(ra + rb - dist, 0.0lf);
         let rmin = min(ra, rb);

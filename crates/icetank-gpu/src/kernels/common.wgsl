@@ -10,6 +10,7 @@ const CRUSHED: u32 = 3u;
 const HALT_REBUILD: u32 = 1u; // something moved half the skin: the lists are rebuilt
 const HALT_EVENT: u32 = 2u; // a bond failed (its pair joins the contact list) or an element is crushed away
 const HALT_SUSPECT: u32 = 3u; // a rebuild, after something moved suspect_distance: the host checks the state
+const HALT_LOG_FULL: u32 = 4u; // crush.wgsl: the elements due to be crushed away and their log do not fit the log
 
 // Every constant of the step, written by the host once per batch. Counts are stored as Real so
 // that the struct has one alignment; they are exact integers.
@@ -68,6 +69,9 @@ struct Control {
     pending: atomic<u32>,
     step: u32,
     failures: atomic<u32>,
+    // The ring slot of mesh_motion that holds the batch's first step (its step number modulo
+    // MOTION_RING, which the host sets in every kernel's source).
+    first: u32,
 };
 
 fn count(x: Real) -> u32 {
@@ -223,6 +227,12 @@ fn book(share: Booking, lane: u32, wid: vec3<u32>, groups: vec3<u32>, stop: bool
             s = add_booking(load_booking(at), s);
         }
         store_booking(at, s);
+    }
+}
+
+fn zero_bond_output(k: u32) {
+    for (var c = 0u; c < 6u; c++) {
+        bond_out[6u * k + c] = 0.0lf;
     }
 }
 

@@ -39,36 +39,6 @@ fn kick(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     store_motion(i, velocity(i) + force(i) * (half / mass(i)), spin(i) + torque(i) * (half / inertia(i)));
 }
 
-// An element crushed to half its radius, summed over its contacts with elements (each its
-// share r_i / (r_i + r_j) of the pair's crushed depth) and with structures, leaves the ice
-// (World::crush_away): the step ends with an event, and the host takes it out.
-@compute @workgroup_size(64)
-fn crush_watch(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let i = item(gid, groups);
-    if halted() || params.has_crushing == 0.0lf || i >= count(params.n_particles) || kinds[i] != FREE {
-        return;
-    }
-    let ri = radius(i);
-    var depth = 0.0lf;
-    for (var e = contact_inc_start[i]; e < contact_inc_start[i + 1u]; e++) {
-        let k = contact_inc[e] >> 1u;
-        let crushed = contact_hist[4u * k + 3u];
-        if crushed > 0.0lf {
-            let j = select(contact_pairs[2u * k], contact_pairs[2u * k + 1u], contact_pairs[2u * k] == i);
-            depth = depth + crushed * ri / (ri + radius(j));
-        }
-    }
-    for (var s = 0u; s < structures(); s++) {
-        let k = candidate_of(s, i);
-        if k != NONE {
-            depth = depth + max(mesh_dyn[header(s, H_HISTORY) + 4u * k + 3u], 0.0lf);
-        }
-    }
-    if depth >= 0.5lf * ri {
-        atomicOr(&ctl.pending, PENDING_CRUSH);
-    }
-}
-
 // One invocation: the step is over. A bond that failed in it, or an element crushed away,
 // stops the recording here, so that the host books it before the next step; `pending` keeps
 // saying which (the host clears the control block before each batch).

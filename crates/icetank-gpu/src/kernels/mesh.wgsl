@@ -185,7 +185,7 @@ fn mesh(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         clear_candidate(s, k);
         return;
     }
-    let mo = header(s, H_MOTION) + 6u * ctl.step;
+    let mo = header(s, H_MOTION) + 6u * ((ctl.first + ctl.step) % MOTION_RING);
     let origin = Vec3(mesh_motion[mo], mesh_motion[mo + 1u], mesh_motion[mo + 2u]);
     let structure_velocity = Vec3(mesh_motion[mo + 3u], mesh_motion[mo + 4u], mesh_motion[mo + 5u]);
     let start = header(s, H_START) + k;

@@ -19,7 +19,7 @@ const H_CAND_TRIS: u32 = 9u; // mesh_topo
 const H_HISTORY: u32 = 10u; // mesh_dyn, 4 per candidate: spring, crushed depth
 const H_OUTPUT: u32 = 11u; // mesh_dyn, OUTPUT per candidate
 const H_CLOSED: u32 = 12u;
-const H_MOTION: u32 = 13u; // mesh_motion: position, velocity (6) per step of the batch
+const H_MOTION: u32 = 13u; // mesh_motion: position, velocity (6) of step n at ring slot n % MOTION_RING
 const H_LOAD: u32 = 14u; // mesh_motion: accumulated load (7), then the last step's (7)
 const H_FRICTION: u32 = 15u; // mesh_geom: μ of the structure
 // Per candidate: force (3), torque on the element (3), moment on the structure (3), normal

@@ -243,6 +243,7 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> (u64, u64) {
     };
     let (mut on_cpu, mut on_gpu) = (build(), build());
     let (mut loads_cpu, mut loads_gpu) = (Vec::new(), Vec::new());
+    gpu.set_lazy(true);
     for _ in 0..20 {
         let (mut a, mut b) = ([LoadSums::default()], [LoadSums::default()]);
         CpuStepper.advance(&mut on_cpu, 100, &mut a).unwrap();
@@ -267,6 +268,13 @@ fn compare_towed_cylinder(crushing_strength: Option<f64>) -> (u64, u64) {
     // The crushing run's lists are built once (nothing moves half the skin); the breaking
     // run rebuilds them on the device.
     assert!(crushing_strength.is_some() || gpu.device_builds() > 0, "the device built lists");
+    // The state stayed on the device (a lazy stepper) through the crushing: each element
+    // crushed away brings back only the crushing's log, where it brought back about a third of
+    // the state. A reorder brings back the positions.
+    let down = gpu.traffic().downloaded;
+    let state = 72 * on_gpu.particles.len() as u64;
+    eprintln!("{down} bytes came down in 2,000 steps ({} reorders); the state is {state} bytes", gpu.device_reorders());
+    assert!(gpu.device_reorders() > 0 || down < state, "{down} bytes came down, more than the state's {state}");
     gpu.sync(&mut on_gpu).unwrap();
     let force_scale = on_cpu.particles.forces.iter().map(|f| f.length()).fold(0.0, f64::max);
     lists_agree(&on_cpu, &on_gpu, force_scale, crushing_strength.is_none());
@@ -443,6 +451,48 @@ fn a_lazy_gpu_stepper_gives_the_same_bits_and_syncs_the_rest_on_demand() {
     fresh.advance(&mut b, 200, &mut []).unwrap();
     lazy.sync(&mut a).unwrap();
     assert_eq!(a.particles.positions, b.particles.positions, "after reload the change is taken up");
+}
+
+/// A tight block of 1,210 spheres whose every contact is crushed to the spheres' radius: every
+/// element is crushed away in the first step, more than the crushing's log holds at first
+/// (1,024 records). The device grows its log and crushes the CPU's elements away, booking
+/// what they held.
+#[test]
+fn a_step_that_crushes_more_elements_than_the_log_holds_crushes_them_all() {
+    let Some(mut gpu) = harness::gpu() else { return };
+    let r = 0.005;
+    let block = || {
+        let material = ContactMaterial {
+            modulus: 7.5e6,
+            poisson: 0.3,
+            friction: 0.4,
+            restitution: 0.3,
+            crushing_strength: Some(1e9),
+        };
+        let params = WorldParameters { dt: 1e-5, skin: 0.1 * r, ..Default::default() };
+        let mut w = World::new(params, unbreakable_bonds(0.0), material);
+        let volume = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+        for (x, y, z) in (0..11).flat_map(|x| (0..11).flat_map(move |y| (0..10).map(move |z| (x, y, z)))) {
+            let at = Vec3::new(x as f64, y as f64, z as f64) * (1.99 * r) + Vec3::new(0.0, 0.0, 0.1);
+            let spec =
+                ParticleSpec { position: at, radius: r, volume, density: 920.0, kind: ParticleKind::Free, floe: 0 };
+            let i = w.particles.push(spec);
+            w.particles.velocities[i] = Vec3::new((i as f64 * 0.9).sin(), 0.0, 0.1) * 0.2;
+        }
+        w.prepare();
+        w.neighbours.contacts.crushed.iter_mut().for_each(|c| *c = 2.0 * r);
+        w
+    };
+    let (mut on_cpu, mut on_gpu) = (block(), block());
+    CpuStepper.advance(&mut on_cpu, 1, &mut []).unwrap();
+    gpu.advance(&mut on_gpu, 1, &mut []).unwrap();
+    let (gone, mass) = on_cpu.crushed_away();
+    eprintln!("{gone} elements crushed away in one step ({mass} kg)");
+    assert_eq!(gone, on_cpu.particles.len() as u64, "every element is crushed away");
+    assert!(gone > 1024, "more elements than the log holds at first");
+    assert_eq!(on_gpu.crushed_away(), (gone, mass));
+    assert_eq!(on_cpu.particles.kinds, on_gpu.particles.kinds);
+    ledgers_agree(&on_cpu, &on_gpu, &["crushing"]);
 }
 
 /// Loose spheres of three sizes, thrown into a box with friction and pushed sideways each by a

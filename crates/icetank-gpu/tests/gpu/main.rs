@@ -4,4 +4,5 @@
 
 mod against_cpu;
 mod harness;
+mod motion_ring;
 mod physics_on_both;
