@@ -103,9 +103,12 @@ fn overlap_of(floes: &[Floe], k: usize, bounds: [Real; 4], gap: Real) -> Real {
     sum
 }
 
-/// Generates a field; the concentration reached is reported. It is within ±0.5 % of the
-/// target for every seed up to 80 % with sides in a 1 : 2.5 range (measured over 40 seeds
-/// per target from 50 % to 80 %); the caller refuses a field that misses by more than 1 %.
+/// Generates a field; the concentration reached is reported, and the caller refuses a field
+/// that misses by more than 1 %. For 0.2–0.5 m floes in a 2.0 m × 1.2 m region (the
+/// `field_reach` example) it was within ±0.5 % of the target for seeds 0–39 at every target
+/// from 50 % to 80 %, but not for every seed near 80 %: of 27 seeds from 0 to 999, every one
+/// came within 0.5 % at 75 % and 78 %, and three missed by more than 1 % at 80 % (seed 111:
+/// 78.5 %, 333: 77.1 %, 925: 74.2 %), each after 30–40 s of attempts.
 pub fn generate_field(req: &FieldRequest) -> Field {
     // A packing that jams (a floe left overlapping and dropped) is redrawn from the next
     // stream of the same seed, so the seed still fixes the field.
