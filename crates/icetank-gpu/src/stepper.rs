@@ -46,9 +46,9 @@ const HALT_LOG_FULL: u32 = 4;
 const PENDING_CRUSH: u32 = 2;
 /// Floats per failure record (bonds.wgsl), and per record of the crushing's log (crush.wgsl).
 const FAILURE_FIELDS: usize = 8;
-/// The kind of a record of the crushing's log that says a bond broke (the other: an element
-/// went).
+/// The kinds of a record of the crushing's log (crush.wgsl): a bond broke, an element went.
 const CRUSHED_BOND: f64 = 3.0;
+const ELEMENT_GONE: f64 = 4.0;
 
 /// The constants of the step, field for field the `Params` of common.wgsl.
 #[repr(C)]
@@ -1210,14 +1210,19 @@ impl GpuStepper {
         let got = self.read(&[(Slot::Failures, records as usize * FAILURE_FIELDS * 8)])?;
         let log: Vec<f64> = bytemuck::pod_collect_to_vec(&got[0]);
         let step_end = std::mem::replace(&mut world.time, step_start);
+        let mut booked = Ok(());
         for r in log.chunks(FAILURE_FIELDS) {
             match r[2] {
                 CRUSHED_BOND => world.book_bond_crushed(r[0] as usize, Vec3::new(r[5], r[6], r[7])),
-                _ => world.book_crushed_away(r[0] as usize),
+                ELEMENT_GONE => world.book_crushed_away(r[0] as usize),
+                other => {
+                    booked = Err(device_error(format!("the crushing's log holds a record of kind {other}")));
+                    break;
+                }
             }
         }
         world.time = step_end;
-        Ok(())
+        booked
     }
 
     /// The guards World::step runs at every `guard_every`-th step: when lazy, on the device's
