@@ -42,7 +42,7 @@ impl MotionRing {
     }
 
     /// Whether the ring holds step `step` with these poses (one per structure), bit for bit.
-    pub fn holds(&self, step: u64, poses: impl Iterator<Item = [f64; 6]>) -> bool {
+    fn holds(&self, step: u64, poses: impl Iterator<Item = [f64; 6]>) -> bool {
         let slot = ring_slot(step);
         self.steps.get(slot) == Some(&Some(step)) && self.poses.iter().zip(poses).all(|(p, q)| same_bits(&p[slot], &q))
     }

@@ -102,9 +102,7 @@ fn crush_element(i: u32, first_record: u32) -> Crushed {
     let x = position(i);
     let g = Vec3(params.gravity_x, params.gravity_y, params.gravity_z);
     var held = 0.5lf * mass(i) * dot3(v, v) + 0.5lf * inertia(i) * dot3(w, w) - mass(i) * dot3(g, x);
-    if params.has_water != 0.0lf && in_water(x, radius(i)) {
-        held = held + buoyancy_potential(i, x, radius(i));
-    }
+    held = held + buoyancy_potential(i, x, radius(i));
     for (var e = contact_inc_start[i]; e < contact_inc_start[i + 1u]; e++) {
         held = held + contact_held(contact_inc[e] >> 1u);
     }

@@ -46,15 +46,13 @@ fn ledger_total(@builtin(local_invocation_id) lid: vec3<u32>) {
     }
 }
 
-// Whether an element at x of radius r reaches below the water's surface.
-fn in_water(x: Vec3, r: Real) -> bool {
-    return r - (x.z - params.water_level) > 0.0lf;
-}
-
 // icetank_core::water::buoyancy_potential: ρ_w g V ∫ f dz over the depth below the surface, of
-// element i at x with radius r, when it is in the water.
+// element i at x with radius r; zero clear of the water, or without water.
 fn buoyancy_potential(i: u32, x: Vec3, r: Real) -> Real {
     let depth = r - (x.z - params.water_level);
+    if params.has_water == 0.0lf || depth <= 0.0lf {
+        return 0.0lf;
+    }
     let s = min(depth, 2.0lf * r);
     let integral = (r * s * s * s - 0.25lf * s * s * s * s) / (4.0lf * r * r * r) + (depth - s);
     return params.water_weight * volume(i) * integral;
@@ -115,9 +113,7 @@ fn held_by(i: u32) -> Booking {
         kinetic = 0.5lf * mass(i) * dot3(v, v) + 0.5lf * inertia(i) * dot3(w, w);
         let g = Vec3(params.gravity_x, params.gravity_y, params.gravity_z);
         potential = -mass(i) * dot3(g, x);
-        if params.has_water != 0.0lf && in_water(x, r) {
-            potential = potential + buoyancy_potential(i, x, r);
-        }
+        potential = potential + buoyancy_potential(i, x, r);
     }
     var elastic = 0.0lf;
     let np = count(params.n_planes);
