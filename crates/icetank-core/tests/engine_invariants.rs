@@ -334,6 +334,16 @@ mod field_properties {
         assert!((f.concentration - 0.7014).abs() <= 0.01, "reached {}", f.concentration);
     }
 
+    /// Seeds that missed 80 % by more than the 1 % allowed (seed 925 reached 74.2 %) when the
+    /// packing put its jammed floes back in the order it met them.
+    #[test]
+    fn seeds_that_jammed_at_80_percent_reach_it() {
+        for seed in [111, 333, 925] {
+            let f = field(seed, 0.8);
+            assert!((f.concentration - 0.8).abs() <= 0.01, "seed {seed} reached {}", f.concentration);
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(6))]
 

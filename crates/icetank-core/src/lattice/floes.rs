@@ -105,10 +105,11 @@ fn overlap_of(floes: &[Floe], k: usize, bounds: [Real; 4], gap: Real) -> Real {
 
 /// Generates a field; the concentration reached is reported, and the caller refuses a field
 /// that misses by more than 1 %. For 0.2–0.5 m floes in a 2.0 m × 1.2 m region (the
-/// `field_reach` example) it was within ±0.5 % of the target for seeds 0–39 at every target
-/// from 50 % to 80 %, but not for every seed near 80 %: of 27 seeds from 0 to 999, every one
-/// came within 0.5 % at 75 % and 78 %, and three missed by more than 1 % at 80 % (seed 111:
-/// 78.5 %, 333: 77.1 %, 925: 74.2 %), each after 30–40 s of attempts.
+/// `field_reach` example) it reached the target to 0.01 % for seeds 0–39 at 50, 60, 70 and
+/// 80 %, and for seeds 900–959 at 80 %
+/// (`field_reach 0.8 0.8 1 60 900`; 2.9 s a field there, 0.16 s at 70 %). Near 80 % a
+/// draw can hold floes too large to pack at all (three 0.5 m floes span the 1.2 m width), and
+/// about half the draws there need the next stream.
 pub fn generate_field(req: &FieldRequest) -> Field {
     // A packing that jams (a floe left overlapping and dropped) is redrawn from the next
     // stream of the same seed, so the seed still fixes the field.
@@ -143,7 +144,18 @@ fn attempt_field(req: &FieldRequest, attempt: u64) -> Field {
             let exact = rest.sqrt();
             if exact >= req.side_min {
                 a = exact;
-            } else if total > 0.0 {
+            } else if let Some(last) = sides.pop() {
+                // Too little is left for a floe of its own, which used to leave the field
+                // short by up to one smallest floe: the last floe takes it, or, when that
+                // makes it too large, the two share it as two equal floes.
+                let combined: Real = last * last + rest;
+                if combined.sqrt() <= req.side_max {
+                    sides.push(combined.sqrt());
+                } else if (0.5 * combined).sqrt() >= req.side_min {
+                    sides.extend([(0.5 * combined).sqrt(); 2]);
+                } else {
+                    sides.push(last);
+                }
                 break;
             }
         }
@@ -197,7 +209,13 @@ fn attempt_field(req: &FieldRequest, attempt: u64) -> Field {
     // Any floe still overlapping after relaxation is taken out and put back into the packed
     // field one at a time: placed where it overlaps least among random trials, then relaxed
     // with the rest. Dropping it instead would leave the field short of its target by at
-    // least one smallest floe (side_min² over the region: several per cent).
+    // least one smallest floe (side_min² over the region: several per cent). The largest
+    // floes stay and the smallest are taken out, then put back largest first, as in packing
+    // problems: a small floe finds room in the slivers a large one leaves, and a large floe
+    // finds room only while the slivers are still free. At 80 % in the `field_reach` region
+    // this took the share of draws packed without a floe dropped from about a quarter to
+    // about a half.
+    floes.sort_by(|a, b| b.side.total_cmp(&a.side));
     let mut out: Vec<Floe> = Vec::with_capacity(n);
     let mut jammed = Vec::new();
     for f in floes {
