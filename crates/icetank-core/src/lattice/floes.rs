@@ -106,10 +106,9 @@ fn overlap_of(floes: &[Floe], k: usize, bounds: [Real; 4], gap: Real) -> Real {
 /// Generates a field; the concentration reached is reported, and the caller refuses a field
 /// that misses by more than 1 %. For 0.2–0.5 m floes in a 2.0 m × 1.2 m region (the
 /// `field_reach` example) it reached the target to 0.01 % for seeds 0–39 at 50, 60, 70 and
-/// 80 %, and for seeds 900–959 at 80 %
-/// (`field_reach 0.8 0.8 1 60 900`; 2.9 s a field there, 0.16 s at 70 %). Near 80 % a
-/// draw can hold floes too large to pack at all (three 0.5 m floes span the 1.2 m width), and
-/// about half the draws there need the next stream.
+/// 80 %, and for seeds 900–959 at 80 % (`field_reach 0.8 0.8 1 60 900`), in 2.9 s a field at
+/// 80 % and 0.16 s at 70 %. At 80 % about half the draws leave a floe that cannot be put back
+/// and are redrawn from the next stream.
 pub fn generate_field(req: &FieldRequest) -> Field {
     // A packing that jams (a floe left overlapping and dropped) is redrawn from the next
     // stream of the same seed, so the seed still fixes the field.
