@@ -84,6 +84,9 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
     });
     let list_builds = w.neighbours.builds - builds_before;
     stepper.sync(&mut w).map_err(fail)?;
+    // What the device's allocator holds at the end: the lists have grown to what the run
+    // needed (a GPU figure measured, beside the plan made before the first step).
+    let held = stepper.device_memory();
     let rate = n as f64 * a.steps as f64 / wall;
     let rss = status_bytes("VmHWM:");
     let per_element = rss.saturating_sub(baseline) as f64 / n as f64;
@@ -107,7 +110,13 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
             "backend": stepper.backend(),
             "device": stepper.device(),
             "kernel": kernel,
-            "device_memory_bytes": gpu.as_ref().map(|g| g.1),
+            "device_memory_bytes": held.map(|h| h.0),
+            "device_memory_reserved_bytes": held.map(|h| h.1),
+            "device_memory_planned_bytes": gpu.as_ref().map(|g| g.plan.total),
+            "device_bytes_per_element": held.map(|h| h.0 as f64 / n as f64),
+            "largest_buffer": gpu.as_ref().map(|g| &g.plan.largest.0),
+            "largest_buffer_bytes": gpu.as_ref().map(|g| g.plan.largest.1),
+            "binding_limit_bytes": gpu.as_ref().map(|g| g.binding_limit),
             "threads": threads,
             "n_particles": n,
             "n_bonds": w.bonds.len(),
@@ -135,9 +144,23 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
         w.bonds.len(),
         match &gpu {
             None => format!("{threads} thread(s), the {} kernel", w.kernel()),
-            Some((adapter, bytes)) => format!("the GPU {adapter}, {:.0} MB of device memory", *bytes as f64 / 1e6),
+            Some(g) => format!("the GPU {}", g.adapter),
         }
     );
+    if let Some(g) = &gpu {
+        let (allocated, reserved) = held.unwrap_or_default();
+        println!(
+            "device memory: {:.1} MB allocated at the end ({:.0} bytes an element; {:.1} MB reserved), {:.1} MB \
+             planned; the largest buffer, {}, {:.1} MB of the {:.0} MB one buffer may bind",
+            allocated as f64 / 1e6,
+            allocated as f64 / n as f64,
+            reserved as f64 / 1e6,
+            g.plan.total as f64 / 1e6,
+            g.plan.largest.0,
+            g.plan.largest.1 as f64 / 1e6,
+            g.binding_limit as f64 / 1e6
+        );
+    }
     println!("{} steps after {} warm-up steps in {wall:.2} s: {rate:.4e} particle-steps/s", a.steps, a.warmup);
     println!("broken bonds: {broken_warm} after warm-up, {} at the end; {list_builds} list builds", w.broken);
     if let Some((up, down)) = per_step {

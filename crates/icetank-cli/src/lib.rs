@@ -505,12 +505,17 @@ fn gpu_stepper() -> Result<icetank_gpu::GpuStepper, RunError> {
     icetank_gpu::GpuStepper::new(gpu).map_err(RunError::from_stepper)
 }
 
-/// The GPU a stepper runs on, and the device memory the world's state takes there, bytes.
-pub(crate) type GpuInfo = (icetank_gpu::AdapterReport, u64);
+/// The GPU a stepper runs on, and the device memory a run of the world takes there.
+pub(crate) struct GpuInfo {
+    pub adapter: icetank_gpu::AdapterReport,
+    pub plan: icetank_gpu::MemoryPlan,
+    /// The largest buffer the device binds, bytes.
+    pub binding_limit: u64,
+}
 
-/// The stepper of `backend` for `world`, with the GPU's adapter and the device memory the
-/// world's state takes on it. A GPU that does not qualify is an input error naming every
-/// adapter found and what it lacks.
+/// The stepper of `backend` for `world`, with the GPU's adapter and the device memory a run
+/// of the world takes on it. A GPU that does not qualify, or a world whose largest buffer the
+/// GPU cannot bind, is an input error that says which and why.
 pub(crate) fn open_stepper(
     backend: icetank_io::case::Backend,
     world: &icetank_core::World,
@@ -520,10 +525,25 @@ pub(crate) fn open_stepper(
         icetank_io::case::Backend::Cpu => Ok((make_stepper(backend).map_err(input)?, None)),
         icetank_io::case::Backend::Gpu => {
             let stepper = gpu_stepper().map_err(input)?;
-            let info = (stepper.adapter().clone(), icetank_gpu::GpuStepper::memory_needed(world));
+            let info = GpuInfo {
+                adapter: stepper.adapter().clone(),
+                plan: icetank_gpu::GpuStepper::memory_plan(world),
+                binding_limit: stepper.binding_limit(),
+            };
+            if let Some(why) = too_large(&info, world.particles.len()) {
+                return Err(Failure::Input(why));
+            }
             Ok((Box::new(stepper), Some(info)))
         }
     }
+}
+
+/// Why a world of `elements` cannot run on the GPU of `info`, where its largest buffer is more
+/// than one buffer may bind there.
+fn too_large(info: &GpuInfo, elements: usize) -> Option<String> {
+    let (name, bytes) = &info.plan.largest;
+    (*bytes > info.binding_limit)
+        .then(|| icetank_gpu::stepper::too_large(&info.adapter.name, name, *bytes, info.binding_limit, elements))
 }
 
 /// Seconds per step of `w` on `stepper`, the median of five timed batches after a warm-up.
@@ -557,8 +577,10 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
         let mut v = serde_json::to_value(i).map_err(|e| Failure::Run(e.to_string()))?;
         v["backend"] = serde_json::json!(backend.as_str());
         if let Some(g) = &gpu {
-            v["gpu"] = serde_json::json!({"adapter": g.0.name, "backend": g.0.backend, "device_type": g.0.device_type,
-                "driver": g.0.driver, "device_memory_bytes": g.1});
+            let a = &g.adapter;
+            v["gpu"] = serde_json::json!({"adapter": a.name, "backend": a.backend, "device_type": a.device_type,
+                "driver": a.driver, "device_memory_bytes": g.plan.total, "largest_buffer": g.plan.largest.0,
+                "largest_buffer_bytes": g.plan.largest.1, "binding_limit_bytes": g.binding_limit});
         }
         v["case"] = serde_json::json!(lc.case.name);
         v["preset"] = serde_json::json!(lc.preset);
@@ -643,9 +665,17 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
         None => {
             println!("  run time      about {} on {} thread(s)", human_duration(estimate), rayon::current_num_threads())
         }
-        Some((adapter, bytes)) => {
-            println!("  backend       gpu: {adapter}");
-            println!("  GPU memory    about {:.0} MB for the state", *bytes as f64 / 1e6);
+        Some(g) => {
+            println!("  backend       gpu: {}", g.adapter);
+            println!(
+                "  GPU memory    about {:.0} MB ({:.0} bytes an element); the largest buffer, {}, takes {:.0} MB of \
+                 the {:.0} MB one buffer may bind",
+                g.plan.total as f64 / 1e6,
+                g.plan.total as f64 / i.n_particles.max(1) as f64,
+                g.plan.largest.0,
+                g.plan.largest.1 as f64 / 1e6,
+                g.binding_limit as f64 / 1e6
+            );
             println!("  run time      about {} on the GPU", human_duration(estimate));
         }
     }
@@ -787,6 +817,22 @@ mod tests {
             (v["r_c_n"].as_f64().unwrap(), v["r_b_n"].as_f64().unwrap(), v["r_ice_n"].as_f64().unwrap());
         assert!(rc > 0.0 && rb > 0.0 && total > rc + rb, "{v}");
         assert!(c.dir.is_none());
+        let adapter = icetank_gpu::AdapterReport {
+            name: "a small GPU".into(),
+            backend: "Vulkan".into(),
+            device_type: "discrete GPU".into(),
+            driver: "test".into(),
+            lacks: Vec::new(),
+        };
+        let plan = icetank_gpu::MemoryPlan { total: 900_000_000, largest: ("BondState".into(), 300_000_000) };
+        let info = GpuInfo { adapter, plan, binding_limit: 134_217_728 };
+        let why = too_large(&info, 1_000_000).expect("a 300 MB buffer does not bind in 134 MB");
+        assert!(why.contains("BondState buffer takes 300 MB") && why.contains("at most 134 MB"), "{why}");
+        assert!(why.contains("about 447392 elements fit, the case has 1000000"), "{why}");
+        assert!(
+            too_large(&GpuInfo { binding_limit: 300_000_000, ..info }, 1_000_000).is_none(),
+            "a buffer at the limit binds"
+        );
         match capture(["bench", "--particles=-5"]) {
             Err(Failure::Input(m)) => {
                 assert!(m.starts_with("invalid value '-5' for '--particles"), "{m}");

@@ -917,7 +917,10 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["backend"], "gpu");
     assert!(v["gpu"]["adapter"].as_str().is_some_and(|a| !a.is_empty()));
-    assert!(v["gpu"]["device_memory_bytes"].as_u64().unwrap() > 0);
+    let bytes = |key: &str| v["gpu"][key].as_u64().unwrap_or_else(|| panic!("gpu.{key} in {v}"));
+    assert!(bytes("device_memory_bytes") >= bytes("largest_buffer_bytes"));
+    assert!(bytes("largest_buffer_bytes") > 0 && bytes("largest_buffer_bytes") <= bytes("binding_limit_bytes"));
+    assert_eq!(v["gpu"]["largest_buffer"], "BondState", "the bonds' incremental state is the largest buffer");
 
     let straight = tmp("gpu-straight");
     let out = run_tiny(&straight, &["--backend", "gpu"]);

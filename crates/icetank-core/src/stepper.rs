@@ -88,6 +88,12 @@ pub trait Stepper {
     fn transferred(&self) -> Option<(u64, u64)> {
         None
     }
+
+    /// Memory the stepper's device holds now, (allocated to its buffers, reserved from the
+    /// driver), bytes; `None` for a stepper whose state is the host's.
+    fn device_memory(&self) -> Option<(u64, u64)> {
+        None
+    }
 }
 
 /// The reference stepper: [`World::step`] on the CPU's threads.

@@ -46,4 +46,4 @@ mod scan;
 pub mod stepper;
 
 pub use device::{AdapterReport, Gpu, GpuError, adapters};
-pub use stepper::{GpuStepper, Traffic};
+pub use stepper::{GpuStepper, MemoryHeld, MemoryPlan, Traffic};

@@ -86,6 +86,7 @@ struct Params {
     water_drag_v: f64,
     water_drag_r: f64,
     suspect_distance: f64,
+    has_applied: f64,
 }
 
 /// The control block of common.wgsl.
@@ -305,6 +306,32 @@ pub struct Traffic {
     pub downloaded: u64,
 }
 
+/// The device memory a run of a world takes, as the stepper sizes its buffers
+/// ([`GpuStepper::memory_plan`]), bytes.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct MemoryPlan {
+    /// All buffers together.
+    pub total: u64,
+    /// The largest buffer, by name, and its bytes: the one that must fit the device's
+    /// binding limit ([`GpuStepper::binding_limit`]).
+    pub largest: (String, u64),
+}
+
+/// The device memory a stepper holds, as the device's allocator reports it
+/// ([`GpuStepper::memory_held`]), bytes.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct MemoryHeld {
+    /// What the live buffers take.
+    pub allocated: u64,
+    /// The memory blocks the allocator holds from the driver, the live buffers and the free
+    /// room between them.
+    pub reserved: u64,
+    /// What of `allocated` wgpu's own buffers take (its zero-fill source, for one).
+    pub internal: u64,
+    /// The largest buffer, by name, and its bytes.
+    pub largest: (String, u64),
+}
+
 /// Which world at which step: what the device's copy of the state belongs to.
 type Stamp = (u64, u64, usize, usize, usize);
 
@@ -470,32 +497,76 @@ impl GpuStepper {
         &self.gpu.adapter
     }
 
-    /// Device memory the state of `world` takes, bytes.
-    pub fn memory_needed(world: &World) -> u64 {
+    /// The device memory a run of `world` takes ([`MemoryPlan`]): every buffer of the state as
+    /// the stepper sizes it at the first `advance`, with the contact and candidate lists as the
+    /// world's first lists make them (built here on a copy when the world is not prepared yet),
+    /// their room to grow, and the scratch of the list builder and the candidate finder.
+    pub fn memory_plan(world: &World) -> MemoryPlan {
+        if !world.is_prepared() {
+            let mut prepared = world.clone();
+            prepared.prepare();
+            return Self::memory_plan(&prepared);
+        }
         let data = upload_data(world, failure_capacity(world));
-        let state: u64 = data.iter().enumerate().map(|(k, d)| buffer_size(world, slot_of(k), d)).sum();
+        let mut buffers: Vec<(String, u64)> = data
+            .iter()
+            .enumerate()
+            .map(|(k, d)| {
+                let slot = slot_of(k);
+                let size = padded_len(buffer_size(world, slot, d) as usize).max(16);
+                (format!("{slot:?}"), size + growth_room(slot, size))
+            })
+            .collect();
         let n = world.particles.len();
-        state + ListBuilder::scratch_bytes(n) + CandidateFinder::scratch_bytes(world.structures.len(), n)
+        buffers.push(("list builder scratch".into(), ListBuilder::scratch_bytes(n)));
+        let structures = world.structures.len();
+        if structures > 0 {
+            buffers.push(("candidate finder scratch".into(), CandidateFinder::scratch_bytes(structures, n)));
+            // The finder writes a search's lists beside the step's, a quarter larger.
+            let lists = buffers
+                .iter()
+                .filter(|(name, _)| name == "MeshTopo" || name == "MeshDyn")
+                .map(|(_, bytes)| *bytes)
+                .sum::<u64>();
+            buffers.push(("new candidate lists".into(), lists));
+        }
+        let total = buffers.iter().map(|b| b.1).sum();
+        let largest = buffers.iter().max_by_key(|b| b.1).cloned().unwrap_or_default();
+        MemoryPlan { total, largest }
     }
 
-    fn too_large(&self, slot: Slot, bytes: u64) -> StepperError {
-        device_error(format!(
-            "the {slot:?} buffer needs {:.0} MB, more than the {:.0} MB one buffer may bind on {} (the case is too \
-             large for this device; splitting the state across buffers is not done yet)",
-            bytes as f64 / 1e6,
-            self.gpu.max_buffer as f64 / 1e6,
-            self.gpu.adapter.name
-        ))
+    /// The device memory the stepper's buffers take now, as the device's allocator reports it
+    /// (after the device has freed what was dropped); `None` where the backend reports none.
+    pub fn memory_held(&self) -> Option<MemoryHeld> {
+        let _ = self.gpu.device.poll(wgpu::PollType::wait_indefinitely());
+        let report = self.gpu.device.generate_allocator_report()?;
+        let largest = report.allocations.iter().max_by_key(|a| a.size);
+        let internal =
+            report.allocations.iter().filter(|a| a.name.starts_with("(wgpu internal)")).map(|a| a.size).sum();
+        Some(MemoryHeld {
+            allocated: report.total_allocated_bytes,
+            reserved: report.total_reserved_bytes,
+            internal,
+            largest: largest.map(|a| (a.name.clone(), a.size)).unwrap_or_default(),
+        })
+    }
+
+    /// The largest buffer the device binds, bytes.
+    pub fn binding_limit(&self) -> u64 {
+        self.gpu.max_buffer
+    }
+
+    fn too_large(&self, slot: Slot, bytes: u64, elements: usize) -> StepperError {
+        device_error(too_large(&self.gpu.adapter.name, &format!("{slot:?}"), bytes, self.gpu.max_buffer, elements))
     }
 
     /// A new buffer for `slot` of `size` bytes; the lists that grow between full uploads
     /// (contacts, structure candidates) get a quarter more room, so that growing a little does
     /// not make a new buffer each time.
     fn new_buffer(&self, k: Slot, size: u64) -> wgpu::Buffer {
-        let room = if CONTACT_LIST.contains(&k) || MESH.contains(&k) { size / 4 / 16 * 16 } else { 0 };
         self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(&format!("{k:?}")),
-            size: size + room,
+            size: size + growth_room(k, size),
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         })
@@ -516,7 +587,7 @@ impl GpuStepper {
             return Ok(());
         }
         if bytes > self.gpu.max_buffer {
-            return Err(self.too_large(slot, bytes));
+            return Err(self.too_large(slot, bytes, self.sizes.particles as usize));
         }
         let buffer = self.new_buffer(slot, bytes);
         if keep > 0 {
@@ -719,14 +790,17 @@ impl GpuStepper {
         // Every buffer of the elements follows, the loads too (the step the rebuild stopped
         // resumes from its forces, which write them afresh), so that no buffer is left in the
         // old order.
-        let element_rows = [
+        let mut element_rows = vec![
             rows(Slot::State, n, 18),
             rows(Slot::Load, n, 12),
-            rows(Slot::External, n, 6),
             rows(Slot::Props, n, 8),
             rows(Slot::Kinds, n, 1),
             rows(Slot::PlaneSprings, n, 6 * np),
         ];
+        // The applied loads, where the buffer holds them (has_applied).
+        if b(Slot::External).size() >= 24 * n {
+            element_rows.push(rows(Slot::External, n, 6));
+        }
         let bond_rows = [
             rows(Slot::BondPairs, nb, 2),
             rows(Slot::BondRest, nb, 2),
@@ -860,7 +934,7 @@ impl GpuStepper {
         let data = slot_data(world, slots, capacity);
         let needed: Vec<u64> = slots.iter().zip(&data).map(|(&k, d)| buffer_size(world, k, d)).collect();
         if let Some((&slot, &bytes)) = slots.iter().zip(&needed).find(|(_, b)| **b > self.gpu.max_buffer) {
-            return Err(self.too_large(slot, bytes));
+            return Err(self.too_large(slot, bytes, world.particles.len()));
         }
         debug_assert!(
             !self.list_stale.get() || !slots.contains(&Slot::Params) || slots.contains(&Slot::ContactPairs),
@@ -1510,6 +1584,10 @@ impl Stepper for GpuStepper {
         let t = self.traffic.get();
         Some((t.uploaded, t.downloaded))
     }
+
+    fn device_memory(&self) -> Option<(u64, u64)> {
+        self.memory_held().map(|m| (m.allocated, m.reserved))
+    }
 }
 
 /// The step's buffers the candidate finder binds (candidates.rs).
@@ -1529,8 +1607,38 @@ fn grid_of(world: &World) -> Grid {
 
 /// Failure records the log holds per step: a step that breaks more bonds than this is a
 /// blown-up state.
+/// Why a world of `elements` does not run on the adapter `adapter`: its buffer `name` of
+/// `bytes` is more than the `limit` one buffer may bind there. With the elements that would fit,
+/// since the buffers grow in proportion to the elements.
+pub fn too_large(adapter: &str, name: &str, bytes: u64, limit: u64, elements: usize) -> String {
+    let fits = (elements as f64 * limit as f64 / bytes as f64).floor();
+    format!(
+        "the case is too large for {adapter}: its {name} buffer takes {:.0} MB, and one buffer may bind at most {:.0} \
+         MB there (splitting the state across buffers is not done); about {fits:.0} elements fit, the case has \
+         {elements}: make the ice coarser (fewer ice.layers, a larger ice.radius, a smaller preset; fewer \
+         --particles for bench) or run on the CPU (--backend cpu)",
+        bytes as f64 / 1e6,
+        limit as f64 / 1e6,
+    )
+}
+
+/// The room a new buffer of `slot` of `size` bytes gets to grow into: a quarter more for the
+/// lists that grow between full uploads (contacts, structure candidates), none for the rest.
+fn growth_room(slot: Slot, size: u64) -> u64 {
+    if CONTACT_LIST.contains(&slot) || MESH.contains(&slot) { size / 4 / 16 * 16 } else { 0 }
+}
+
+/// Records the failure log holds for one step: one bond in 64, and never fewer than 1024. A
+/// step breaks a few bonds where a crack runs (at most 5 of the smoke runs' steps), all at
+/// once only where the ice has already come apart; a step that breaks more is an error.
 fn failure_capacity(world: &World) -> usize {
-    (world.bonds.len() / 8).max(1024)
+    (world.bonds.len() / 64).max(1024)
+}
+
+/// Whether any element carries an applied load (the calibration's tip and patch loads): the
+/// External buffer holds them only then.
+fn has_applied(world: &World) -> bool {
+    world.particles.external_forces.iter().any(|f| *f != Vec3::ZERO)
 }
 
 fn slot_of(k: usize) -> Slot {
@@ -1804,6 +1912,7 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize) -> Vec<Vec<
         water_drag_v: water.map_or(0.0, |w| -0.5 * w.density * w.drag_vertical),
         water_drag_r: water.map_or(0.0, |w| -0.5 * w.drag_rotational * w.density),
         suspect_distance: 10.0 * p.radii.iter().cloned().fold(0.0, f64::max),
+        has_applied: has_applied(world) as u8 as f64,
     };
     let pair = |a: &[u32], b: &[u32]| words(a.iter().zip(b).flat_map(|(&x, &y)| [x, y]));
     let outputs =
@@ -1822,7 +1931,9 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize) -> Vec<Vec<
             Slot::Load => {
                 reals((0..n).flat_map(|i| [p.forces[i].to_array(), p.torques[i].to_array()].into_iter().flatten()))
             }
-            Slot::External => reals(flat(&p.external_forces)),
+            Slot::External if has_applied(world) => reals(flat(&p.external_forces)),
+            // No element carries an applied load: the kernels read none (has_applied).
+            Slot::External => Vec::new(),
             Slot::Props => reals((0..n).flat_map(|i| [p.radii[i], p.masses[i], p.inertias[i], p.volumes[i]])),
             Slot::Kinds => words(p.kinds.iter().map(|&k| kind(k))),
             Slot::Reference => {

@@ -58,6 +58,9 @@ struct Params {
     // 10 r_max: an element that has moved this far since the lists were built (or to a
     // non-finite position) makes the rebuild check the state first (World::rebuild_neighbours).
     suspect_distance: Real,
+    // 1 when some element carries an applied load (the applied buffer holds them), 0 when
+    // none does (the buffer is empty).
+    has_applied: Real,
 };
 
 // What the step that halts with HALT_EVENT holds for the host (bits of Control.pending).

@@ -119,8 +119,11 @@ fn gather_element(i: u32) -> Booking {
     let m = mass(i);
     let r = radius(i);
     let g = Vec3(params.gravity_x, params.gravity_y, params.gravity_z);
-    let applied = Vec3(applied[3u * i], applied[3u * i + 1u], applied[3u * i + 2u]);
-    var f = m * g + applied - v * (params.background_damping * m);
+    var load_applied = ZERO3;
+    if params.has_applied > 0.0lf {
+        load_applied = Vec3(applied[3u * i], applied[3u * i + 1u], applied[3u * i + 2u]);
+    }
+    var f = m * g + load_applied - v * (params.background_damping * m);
     var t = ZERO3;
     let free = kinds[i] == FREE;
     let dt = params.dt;
@@ -128,7 +131,7 @@ fn gather_element(i: u32) -> Booking {
     var work = 0.0lf;
     var drag = 0.0lf;
     if free {
-        work = dot3(applied, v) * dt;
+        work = dot3(load_applied, v) * dt;
         drag = params.background_damping * m * dot3(v, v) * dt;
     }
     let bonded = bond_entries(i);

@@ -333,10 +333,19 @@ fn the_standard_problem_agrees_with_the_cpu_after_two_thousand_steps() {
     let (nx, ny) = icetank_core::bench::cells_for(3000);
     let (mut on_cpu, mut on_gpu) =
         (icetank_core::bench::standard_problem(nx, ny), icetank_core::bench::standard_problem(nx, ny));
+    let plan = icetank_gpu::GpuStepper::memory_plan(&on_gpu);
     let (mut a, mut b) = ([LoadSums::default()], [LoadSums::default()]);
     CpuStepper.advance(&mut on_cpu, 2000, &mut a).unwrap();
     gpu.advance(&mut on_gpu, 2000, &mut b).unwrap();
     assert_eq!(on_cpu.broken, on_gpu.broken, "the same bonds fail");
+    // The plan made before the first step holds what the device's allocator holds after
+    // 2,000 steps, to the scratch of searches and builds that have not run.
+    let held = gpu.memory_held().expect("Vulkan's allocator reports what it holds");
+    let own = held.allocated - held.internal;
+    eprintln!("device memory: {own} bytes allocated after 2,000 steps, {} planned", plan.total);
+    assert!(own <= plan.total && own as f64 >= 0.9 * plan.total as f64, "{own} bytes held, {} planned", plan.total);
+    assert_eq!(held.largest.0, plan.largest.0, "the largest buffer as planned");
+    assert!(held.largest.1.abs_diff(plan.largest.1) <= 256, "to the allocator's alignment: {held:?}, {plan:?}");
     let moved = on_cpu
         .particles
         .positions
