@@ -372,6 +372,17 @@ fn roller_along_y(r: Real, half: Real) -> crate::structures::mesh::TriMesh {
 /// Lets a floating specimen settle with its tools parked, s.
 const IN_SITU_SETTLE: Real = 0.2;
 
+/// The plate test's load: ramped over PLATE_RAMP s, then held for at least PLATE_HOLD.0 s and
+/// until the deflection, sampled every PLATE_SAMPLE s, has stayed within PLATE_STEADY of its
+/// mean for PLATE_WINDOW s (at most PLATE_HOLD.1 s); that mean is the deflection. The damping
+/// (1.4 √(k/(ρh)), mass-proportional) takes every mode down as e^(−0.7 √(k/(ρh)) t): at
+/// h = 0.03 m, 13 /s, so that the sag is steady to 1e-4 about 0.4 s into the hold.
+const PLATE_RAMP: Real = 0.5;
+const PLATE_HOLD: (Real, Real) = (0.2, 1.0);
+const PLATE_SAMPLE: Real = 0.01;
+const PLATE_WINDOW: Real = 0.1;
+const PLATE_STEADY: Real = 1e-4;
+
 /// The in-situ cantilever (ITTC practice, docs/calibration.md): a beam of length L =
 /// cantilever_ratio·h and width b = width_ratio·h cut free on three sides in the floating sheet,
 /// its root joined to a floating sheet that is frozen to the tank 3h beyond the root, and a
@@ -530,9 +541,9 @@ pub struct PlateResult {
 
 /// The plate-deflection test: a small vertical load P on a patch (radius 0.1 l_c) at the centre
 /// of a free floating square sheet 6 l_c wide (l_c estimated from the element modulus), ramped
-/// over 0.5 s and held; the deflection w under the load, against the settled sheet, gives the
-/// rigidity through Hertz's solution for a point load on a plate on an elastic foundation,
-/// w = P / (8 √(D k)), k = ρ_w g. P is chosen so that w ≈ h/10. Quasi-static: mass-proportional
+/// over 0.5 s and held until steady (PLATE_HOLD); the deflection w under the load, against the
+/// settled sheet, gives the rigidity through Hertz's solution for a point load on a plate on an
+/// elastic foundation, w = P / (8 √(D k)), k = ρ_w g. P is chosen so that w ≈ h/10. Quasi-static: mass-proportional
 /// damping at the foundation's frequency √(k/(ρ h)) (it changes no equilibrium). Returns the
 /// result and the history (time, deflection).
 pub fn plate_deflection(bonds: BondParameters, s: &Specimen) -> Result<(PlateResult, Vec<(Real, Real)>), EngineError> {
@@ -565,21 +576,29 @@ pub fn plate_deflection(bonds: BondParameters, s: &Specimen) -> Result<(PlateRes
     let sag = |w: &World| {
         patch.iter().zip(&z0).map(|(&i, z)| z - w.particles.positions[i].z).sum::<Real>() / z0.len() as Real
     };
-    let (ramp, hold) = (0.5, 1.0);
     let mut history = Vec::new();
     let t0 = w.time;
-    let chunk = steps(0.01);
-    while w.time - t0 < ramp + hold {
-        let f = load * ((w.time - t0) / ramp).min(1.0);
+    let chunk = steps(PLATE_SAMPLE);
+    let window = (PLATE_WINDOW / PLATE_SAMPLE).round() as usize;
+    let steady = |history: &[(Real, Real)]| {
+        let last = &history[history.len().saturating_sub(window)..];
+        let (low, high) = last.iter().fold((Real::INFINITY, Real::NEG_INFINITY), |(l, h), p| (l.min(p.1), h.max(p.1)));
+        let mean = last.iter().map(|p| p.1).sum::<Real>() / last.len().max(1) as Real;
+        (last.len() == window && high - low <= PLATE_STEADY * mean.abs(), mean)
+    };
+    let deflection = loop {
+        let f = load * ((w.time - t0) / PLATE_RAMP).min(1.0);
         for &i in &patch {
             w.particles.external_forces[i] = Vec3::new(0.0, 0.0, -f / patch.len() as Real);
         }
         w.run_steps(chunk)?;
+        let held = w.time - t0 - PLATE_RAMP;
         history.push((w.time - t0, sag(&w)));
-    }
-    // The mean over the last fifth of the hold.
-    let tail: Vec<Real> = history.iter().filter(|p| p.0 >= ramp + 0.8 * hold).map(|p| p.1).collect();
-    let deflection = tail.iter().sum::<Real>() / tail.len().max(1) as Real;
+        let (is_steady, mean) = steady(&history);
+        if held >= PLATE_HOLD.0 && (is_steady || held >= PLATE_HOLD.1) {
+            break mean;
+        }
+    };
     let rigidity = (load / (8.0 * deflection)).powi(2) / k;
     let result = PlateResult {
         load,
@@ -928,8 +947,9 @@ mod tests {
     fn a_modulus_target_fits_the_element_modulus_by_the_plate_test() {
         // The basin's route to E: the plate-deflection test on the floating sheet, with
         // E_p ← E_p E_target / E; the strengths are fitted at the same time. The beams break
-        // in half a second, not one: the fit of E is what is tested here, and it lands on the
-        // same E (1.2204 MPa, E_p 1.4907 MPa) in the same three iterations either way.
+        // in half a second, not one: the fit of E is what is tested here. It lands on E =
+        // 1.2204 MPa, E_p = 1.4901 MPa in three iterations (1.4907 MPa when the plate's load
+        // was held a fixed second, the same with beams breaking in one second).
         let s = Specimen { method: Method::Cantilever, loading_time: 0.5, ..two_layers() };
         let (flexural, modulus) = (30e3, 1.2e6);
         let t = Targets { flexural: Some(flexural), compressive: None, modulus: Some(modulus) };

@@ -15,6 +15,9 @@ pub const TOLERANCE: f64 = 0.03;
 const MAX_ITERATIONS: u32 = 8;
 /// Changes whenever the virtual tests change what they measure, so old cache entries are not used.
 const METHOD: &str = "calibration-v4";
+/// Changes whenever the plate-deflection test changes what it measures: only the calibrations
+/// with a modulus target run it (v2: the load held until the deflection is steady).
+const PLATE_METHOD: &str = "v2";
 
 /// A calibration as stored in the cache and reported in the run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -105,7 +108,7 @@ fn targets(case: &Case) -> Option<Targets> {
 fn key(start: &BondParameters, s: &Specimen, t: &Targets) -> String {
     // A modulus target is appended only when given, so the entries of strength-only
     // calibrations keep their keys.
-    let modulus = t.modulus.map_or(String::new(), |e| format!(" modulus_target={e:?}"));
+    let modulus = t.modulus.map_or(String::new(), |e| format!(" modulus_target={e:?} plate={PLATE_METHOD}"));
     format!(
         "{METHOD} method={} cantilever_ratio={:?} loading_time={:?} water_density={:?} \
          radius={:?} layers={} span_ratio={:?} width_ratio={:?} speed={:?} density={:?} \
