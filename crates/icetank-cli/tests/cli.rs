@@ -877,8 +877,11 @@ fn validate_against_lindqvist_uses_the_lindqvist_of_each_case() {
 /// The output of `check --backend gpu --json` when a GPU adapter with 64-bit floats is here; without
 /// one the GPU tests are skipped with a notice, unless ICETANK_REQUIRE_GPU=1 (CI sets it after
 /// installing Mesa's lavapipe).
+/// `check --backend gpu --json` of the tiny case, where a GPU qualifies.
 fn gpu_present() -> Option<Output> {
-    let out = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--backend", "gpu", "--json"]);
+    let mut args = vec!["check", "cases/cssrc/202.toml", "--backend", "gpu", "--json"];
+    args.extend_from_slice(TINY);
+    let out = icetank(&args);
     if out.status.success() {
         return Some(out);
     }
@@ -932,6 +935,11 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
         serde_json::from_str(&std::fs::read_to_string(straight.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["backend"], "gpu");
     assert!(summary["bonds"]["broken"].as_u64().unwrap() > 0, "the tiny run breaks ice");
+    // What the device held at the end: at least the plan check made of the same case before its
+    // first step (buffers grow, and wgpu's own come on top), and not far over it.
+    let held = summary["device_memory_bytes"].as_u64().expect("a GPU run records its device memory");
+    let planned = bytes("device_memory_bytes");
+    assert!(held as f64 >= 0.9 * planned as f64 && held <= 2 * planned + (1 << 20), "{held} held, {planned} planned");
 
     // The same run on the CPU: the same physics, to the rounding of the loads' last digit.
     let cpu = &reference_tiny().0;

@@ -100,6 +100,10 @@ pub struct Summary {
     /// run (a resumed run counts from its resume); null on the CPU backend.
     #[serde(default)]
     pub transferred_bytes: Option<[u64; 2]>,
+    /// Device memory the stepper's buffers held at the end, bytes (as its allocator reports
+    /// it); null on the CPU backend.
+    #[serde(default)]
+    pub device_memory_bytes: Option<u64>,
     /// The CPU kernel of the bond pass ("scalar", "avx2", "avx512"; icetank_core::kernel),
     /// on the CPU backend.
     #[serde(default)]
@@ -585,6 +589,7 @@ fn drive(
     let device = (stepper.backend(), stepper.device());
     let mut summary = summarise(lc, dir, world, plan, warnings, wall, opts.threads, device, budget, extremes)?;
     summary.transferred_bytes = stepper.transferred().map(|(up, down)| [up, down]);
+    summary.device_memory_bytes = stepper.device_memory().map(|(allocated, _)| allocated);
     let p = dir.join("summary.json");
     let json = serde_json::to_string_pretty(&summary).map_err(|e| IoError::Other(e.to_string()))?;
     std::fs::write(&p, json + "\n").map_err(|e| IoError::file(&p, e))?;
@@ -736,6 +741,7 @@ fn summarise(
         backend: backend.to_string(),
         device,
         transferred_bytes: None,
+        device_memory_bytes: None,
         kernel: (backend == Backend::Cpu.as_str()).then(|| world.kernel().to_string()),
         particle_steps_per_s: n as f64 * world.steps as f64 / wall.max(1e-9),
         window_s: report.window_s,
