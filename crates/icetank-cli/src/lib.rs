@@ -817,6 +817,17 @@ mod tests {
             (v["r_c_n"].as_f64().unwrap(), v["r_b_n"].as_f64().unwrap(), v["r_ice_n"].as_f64().unwrap());
         assert!(rc > 0.0 && rb > 0.0 && total > rc + rb, "{v}");
         assert!(c.dir.is_none());
+        match capture(["bench", "--particles=-5"]) {
+            Err(Failure::Input(m)) => {
+                assert!(m.starts_with("invalid value '-5' for '--particles"), "{m}");
+                assert!(!m.contains("For more information"), "{m}");
+            }
+            _ => panic!("a negative element count is bad input"),
+        }
+    }
+
+    #[test]
+    fn a_case_whose_largest_buffer_does_not_bind_is_refused_with_the_elements_that_fit() {
         let adapter = icetank_gpu::AdapterReport {
             name: "a small GPU".into(),
             backend: "Vulkan".into(),
@@ -833,12 +844,5 @@ mod tests {
             too_large(&GpuInfo { binding_limit: 300_000_000, ..info }, 1_000_000).is_none(),
             "a buffer at the limit binds"
         );
-        match capture(["bench", "--particles=-5"]) {
-            Err(Failure::Input(m)) => {
-                assert!(m.starts_with("invalid value '-5' for '--particles"), "{m}");
-                assert!(!m.contains("For more information"), "{m}");
-            }
-            _ => panic!("a negative element count is bad input"),
-        }
     }
 }

@@ -1605,8 +1605,6 @@ fn grid_of(world: &World) -> Grid {
     Grid { elements: world.particles.len(), skin, cell: 2.0 * r_max + skin }
 }
 
-/// Failure records the log holds per step: a step that breaks more bonds than this is a
-/// blown-up state.
 /// Why a world of `elements` does not run on the adapter `adapter`: its buffer `name` of
 /// `bytes` is more than the `limit` one buffer may bind there. With the elements that would fit,
 /// since the buffers grow in proportion to the elements.
@@ -1628,9 +1626,9 @@ fn growth_room(slot: Slot, size: u64) -> u64 {
     if CONTACT_LIST.contains(&slot) || MESH.contains(&slot) { size / 4 / 16 * 16 } else { 0 }
 }
 
-/// Records the failure log holds for one step: one bond in 64, and never fewer than 1024. A
-/// step breaks a few bonds where a crack runs (at most 5 of the smoke runs' steps), all at
-/// once only where the ice has already come apart; a step that breaks more is an error.
+/// Failure records the log holds for one step: one bond in 64, and never fewer than 1024. A
+/// step breaks the few bonds where a crack runs (the smoke runs break at most 5 in one step);
+/// a step that breaks more than the log holds is a blown-up state, and an error.
 fn failure_capacity(world: &World) -> usize {
     (world.bonds.len() / 64).max(1024)
 }
