@@ -1627,8 +1627,9 @@ fn growth_room(slot: Slot, size: u64) -> u64 {
 }
 
 /// Failure records the log holds for one step: one bond in 64, and never fewer than 1024. A
-/// step breaks the few bonds where a crack runs (the smoke runs break at most 5 in one step);
-/// a step that breaks more than the log holds is a blown-up state, and an error.
+/// step breaks the few bonds where a crack runs (#202 at the smoke preset, 555 bonds in all,
+/// at most 9 in one step); a step that breaks more than the log holds is a blown-up state,
+/// and an error.
 fn failure_capacity(world: &World) -> usize {
     (world.bonds.len() / 64).max(1024)
 }
