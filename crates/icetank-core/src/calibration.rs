@@ -543,9 +543,9 @@ pub struct PlateResult {
 /// of a free floating square sheet 6 l_c wide (l_c estimated from the element modulus), ramped
 /// over 0.5 s and held until steady (PLATE_HOLD); the deflection w under the load, against the
 /// settled sheet, gives the rigidity through Hertz's solution for a point load on a plate on an
-/// elastic foundation, w = P / (8 √(D k)), k = ρ_w g. P is chosen so that w ≈ h/10. Quasi-static: mass-proportional
-/// damping at the foundation's frequency √(k/(ρ h)) (it changes no equilibrium). Returns the
-/// result and the history (time, deflection).
+/// elastic foundation, w = P / (8 √(D k)), k = ρ_w g. P is chosen so that w ≈ h/10.
+/// Quasi-static: mass-proportional damping at the foundation's frequency √(k/(ρ h)) (it changes
+/// no equilibrium). Returns the result and the history (time, deflection).
 pub fn plate_deflection(bonds: BondParameters, s: &Specimen) -> Result<(PlateResult, Vec<(Real, Real)>), EngineError> {
     let h = s.thickness();
     let k = s.water_density * crate::math::GRAVITY;

@@ -248,6 +248,8 @@ pub struct GpuStepper {
     /// Items of the passes.
     sizes: Sizes,
     failure_capacity: usize,
+    /// Whether the External buffer holds applied loads (has_applied at its last upload).
+    applied: bool,
     /// The world (step, time and sizes) whose state the device holds, when it holds one: the
     /// next `advance` of that world then uploads nothing.
     resident: Option<Stamp>,
@@ -421,6 +423,7 @@ impl GpuStepper {
             bind_group: None,
             sizes: Sizes::default(),
             failure_capacity: 0,
+            applied: false,
             resident: None,
             lazy: false,
             summary: None,
@@ -798,7 +801,7 @@ impl GpuStepper {
             rows(Slot::PlaneSprings, n, 6 * np),
         ];
         // The applied loads, where the buffer holds them (has_applied).
-        if b(Slot::External).size() >= 24 * n {
+        if self.applied {
             element_rows.push(rows(Slot::External, n, 6));
         }
         let bond_rows = [
@@ -931,7 +934,12 @@ impl GpuStepper {
     /// one; nothing needs copying, since the whole buffer is written.
     fn upload_slots(&mut self, world: &World, slots: &[Slot]) -> Result<(), StepperError> {
         let capacity = failure_capacity(world);
-        let data = slot_data(world, slots, capacity);
+        // The world's applied loads are scanned only when they go up; the parameters that go
+        // up without them say what the device holds.
+        if slots.contains(&Slot::External) {
+            self.applied = has_applied(world);
+        }
+        let data = slot_data(world, slots, capacity, self.applied);
         let needed: Vec<u64> = slots.iter().zip(&data).map(|(&k, d)| buffer_size(world, k, d)).collect();
         if let Some((&slot, &bytes)) = slots.iter().zip(&needed).find(|(_, b)| **b > self.gpu.max_buffer) {
             return Err(self.too_large(slot, bytes, world.particles.len()));
@@ -1864,11 +1872,12 @@ fn write_back(world: &mut World, slot: Slot, bytes: &[u8]) {
 /// The bytes of every buffer, in slot order.
 fn upload_data(world: &World, failure_capacity: usize) -> Vec<Vec<u8>> {
     let all: Vec<Slot> = (0..SLOTS).map(slot_of).collect();
-    slot_data(world, &all, failure_capacity)
+    slot_data(world, &all, failure_capacity, has_applied(world))
 }
 
-/// The bytes of the listed buffers.
-fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize) -> Vec<Vec<u8>> {
+/// The bytes of the listed buffers; `applied`: whether the External buffer holds the applied
+/// loads (has_applied).
+fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize, applied: bool) -> Vec<Vec<u8>> {
     let p = &world.particles;
     let n = p.len();
     let b = &world.bonds;
@@ -1911,7 +1920,7 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize) -> Vec<Vec<
         water_drag_v: water.map_or(0.0, |w| -0.5 * w.density * w.drag_vertical),
         water_drag_r: water.map_or(0.0, |w| -0.5 * w.drag_rotational * w.density),
         suspect_distance: 10.0 * p.radii.iter().cloned().fold(0.0, f64::max),
-        has_applied: has_applied(world) as u8 as f64,
+        has_applied: applied as u8 as f64,
     };
     let pair = |a: &[u32], b: &[u32]| words(a.iter().zip(b).flat_map(|(&x, &y)| [x, y]));
     let outputs =
@@ -1930,7 +1939,7 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize) -> Vec<Vec<
             Slot::Load => {
                 reals((0..n).flat_map(|i| [p.forces[i].to_array(), p.torques[i].to_array()].into_iter().flatten()))
             }
-            Slot::External if has_applied(world) => reals(flat(&p.external_forces)),
+            Slot::External if applied => reals(flat(&p.external_forces)),
             // No element carries an applied load: the kernels read none (has_applied).
             Slot::External => Vec::new(),
             Slot::Props => reals((0..n).flat_map(|i| [p.radii[i], p.masses[i], p.inertias[i], p.volumes[i]])),
