@@ -3,6 +3,7 @@
 use crate::{CliResult, Failure, set_threads};
 use clap::Args;
 use icetank_core::bench::{cells_for, standard_problem};
+use icetank_core::stepper::{Profile, ProfileEntry, Profiling};
 use std::time::Instant;
 
 #[derive(Args)]
@@ -25,6 +26,11 @@ pub struct BenchArgs {
     /// runs). Every kernel gives the same bits.
     #[arg(long)]
     kernel: Option<icetank_core::kernel::Kernel>,
+    /// Where the timed steps' time goes: on the GPU the host's wall time by part of its work,
+    /// which `--json` always has, and with `kernels` (the default) each kernel's time on the
+    /// device's clock (docs/gpu.md); on the CPU, the phases, which it always prints.
+    #[arg(long, value_enum, num_args = 0..=1, default_missing_value = "kernels", require_equals = true)]
+    profile: Option<crate::ProfileArg>,
     #[arg(long)]
     json: bool,
 }
@@ -74,9 +80,13 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
     let broken_warm = w.broken;
     w.timings = Default::default();
     let (moved_before, builds_before) = (stepper.transferred(), w.neighbours.builds);
+    // The host's parts cost nothing measurable; timing each kernel costs the device a little.
+    stepper.set_profiling(a.profile.map_or(Profiling::Host, |p| crate::ProfileArg::profiling(Some(p))));
     let t = Instant::now();
     advance(stepper.as_mut(), &mut w, a.steps)?;
     let wall = t.elapsed().as_secs_f64();
+    let profile = stepper.profile();
+    stepper.set_profiling(Profiling::Off);
     // What crossed between host and device per timed step, (up, down), bytes.
     let per_step = stepper.transferred().zip(moved_before).map(|(after, before)| {
         let steps = a.steps.max(1) as f64;
@@ -91,14 +101,7 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
     let rss = status_bytes("VmHWM:");
     let per_element = rss.saturating_sub(baseline) as f64 / n as f64;
     let tm = w.timings;
-    let phases = [
-        ("neighbours", tm.neighbours),
-        ("contacts", tm.contacts),
-        ("bonds", tm.bonds),
-        ("mesh", tm.mesh),
-        ("water", tm.water),
-        ("integration", tm.integration),
-    ];
+    let phases = tm.named();
     let total: f64 = phases.iter().map(|p| p.1.as_secs_f64()).sum();
     if a.json {
         let mut ph = serde_json::Map::new();
@@ -135,6 +138,7 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
             "downloaded_bytes_per_step": per_step.map(|p| p.1),
             "ns_per_bond_step": tm.bonds.as_secs_f64() * 1e9 / (a.steps as f64 * w.bonds.len() as f64),
             "phases": ph,
+            "profile": profile.as_ref().map(|p| profile_json(p, wall)),
         });
         crate::output::json(&v)?;
         return Ok(());
@@ -173,6 +177,9 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
         baseline as f64 / 1e6,
         rss as f64 / n as f64
     );
+    if let Some(p) = profile.as_ref().filter(|_| a.profile.is_some()) {
+        crate::output::print_profile(p, a.steps, wall);
+    }
     if gpu.is_some() {
         // The phases are the CPU engine's clocks.
         return Ok(());
@@ -182,4 +189,21 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
         println!("{name:<12} {:>9.3} {:>6.1}%", d.as_secs_f64(), 100.0 * d.as_secs_f64() / total.max(1e-12));
     }
     Ok(())
+}
+
+/// A profile as JSON: each kernel's and each host part's seconds, count and share (of the
+/// kernels' sum, and of the timed wall time).
+fn profile_json(p: &Profile, wall: f64) -> serde_json::Value {
+    let device = p.kernels.iter().fold(0.0, |sum, k| sum + k.seconds);
+    let rows = |entries: &[ProfileEntry], of: f64| {
+        entries
+            .iter()
+            .map(|e| serde_json::json!({"name": e.name, "seconds": e.seconds, "count": e.count, "share": e.seconds / of.max(1e-300)}))
+            .collect::<Vec<_>>()
+    };
+    serde_json::json!({
+        "kernels": rows(&p.kernels, device),
+        "device_seconds": device,
+        "host": rows(&p.host, wall),
+    })
 }

@@ -51,6 +51,7 @@ pub(crate) fn run_one(path: &Path, args: &CaseArgs, out: PathBuf, threads: usize
         interrupt: crate::interrupt_flag(),
         stop_after_steps: None,
         stepper: crate::make_stepper,
+        profile: icetank_core::stepper::Profiling::Off,
     };
     // A family that was stopped goes on: finished members are reused, stopped ones resumed.
     let outcome = match previous_run(&out, &lc) {

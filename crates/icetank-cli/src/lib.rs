@@ -116,6 +116,27 @@ impl BackendArg {
     }
 }
 
+/// `--profile`: what a profile measures (`--profile` alone: `kernels`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ProfileArg {
+    /// The host's wall time by part of its work, which costs nothing measurable.
+    Host,
+    /// The host's, and on the GPU each kernel's time on the device's clock: each dispatch
+    /// then becomes a pass of its own, which costs the GPU a little.
+    Kernels,
+}
+
+impl ProfileArg {
+    pub fn profiling(arg: Option<ProfileArg>) -> icetank_core::stepper::Profiling {
+        use icetank_core::stepper::Profiling;
+        match arg {
+            None => Profiling::Off,
+            Some(ProfileArg::Host) => Profiling::Host,
+            Some(ProfileArg::Kernels) => Profiling::Kernels,
+        }
+    }
+}
+
 impl CaseArgs {
     /// The overrides, with `--backend` as the last of them (`run.backend`).
     pub fn with_backend(&self) -> Vec<String> {
@@ -151,6 +172,10 @@ struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Measure where the wall time goes: profile.json in the run directory, and a table at
+    /// the end (on the GPU, `kernels` times each kernel on the device's clock; docs/gpu.md).
+    #[arg(long, value_enum, num_args = 0..=1, default_missing_value = "kernels", require_equals = true)]
+    profile: Option<ProfileArg>,
 }
 
 #[derive(Args)]
@@ -432,6 +457,7 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
             interrupt,
             stop_after_steps: a.stop_after_steps,
             stepper: make_stepper,
+            profile: ProfileArg::profiling(a.profile),
         };
         outcome = resume_case(&lc, &built.plan, built.info.warnings.clone(), &opts, &mut |p| show(&pb, p))?;
         out = dir.clone();
@@ -453,6 +479,7 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
             interrupt,
             stop_after_steps: a.stop_after_steps,
             stepper: make_stepper,
+            profile: ProfileArg::profiling(a.profile),
         };
         eprintln!(
             "{}: {} elements, {} bonds, dt = {:.3e} s, {} steps, {} thread(s)",
@@ -461,6 +488,9 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
         outcome = run_case(&lc, built, &opts, &mut |p| show(&pb, p))?;
     }
     pb.finish_and_clear();
+    if a.profile.is_some() {
+        output::print_run_profile(&out);
+    }
     match outcome {
         RunOutcome::Finished(s) => {
             eprintln!(

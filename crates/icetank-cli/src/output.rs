@@ -48,3 +48,78 @@ pub(crate) fn run_dir(dir: &Path) {
         println!("{}", dir.display());
     }
 }
+
+/// A profile as two tables: the kernels on the device's clock, the host's wall time by part.
+pub(crate) fn print_profile(p: &icetank_core::stepper::Profile, steps: u64, wall: f64) {
+    let device = p.kernels.iter().fold(0.0, |sum, k| sum + k.seconds);
+    if p.kernels.is_empty() {
+        println!("the device has no timestamps (wgpu TIMESTAMP_QUERY): its kernels are not timed");
+    } else {
+        println!(
+            "kernels on the device's clock, {device:.3} s in all ({:.1} µs a step; each dispatch a pass of its own \
+             while profiling):",
+            device * 1e6 / steps.max(1) as f64
+        );
+        println!("{:<22} {:>10} {:>10} {:>11} {:>7}", "kernel", "dispatches", "s", "µs each", "share");
+        for k in &p.kernels {
+            let each = if k.count > 0 { format!("{:.2}", k.seconds * 1e6 / k.count as f64) } else { String::new() };
+            println!(
+                "{:<22} {:>10} {:>10.4} {:>11} {:>6.1}%",
+                k.name,
+                k.count,
+                k.seconds,
+                each,
+                100.0 * k.seconds / device.max(1e-300)
+            );
+        }
+    }
+    println!("host wall time ({wall:.2} s in all):");
+    println!("{:<32} {:>8} {:>10} {:>7}", "part", "calls", "s", "share");
+    for h in &p.host {
+        println!("{:<32} {:>8} {:>10.4} {:>6.1}%", h.name, h.count, h.seconds, 100.0 * h.seconds / wall.max(1e-300));
+    }
+}
+
+/// The profile a run wrote (profile.json), as tables: the stepper's, or the CPU's phases.
+pub(crate) fn print_run_profile(dir: &Path) {
+    let p = dir.join("profile.json");
+    let profile: icetank_io::runner::RunProfile = match std::fs::read_to_string(&p)
+        .map_err(|e| e.to_string())
+        .and_then(|t| serde_json::from_str(&t).map_err(|e| e.to_string()))
+    {
+        Ok(profile) => profile,
+        Err(e) => {
+            eprintln!("warning: no profile to show ({}: {e})", p.display());
+            return;
+        }
+    };
+    println!(
+        "profile of {} steps on the {} backend, {:.2} s of wall time in the time loop:",
+        profile.steps, profile.backend, profile.wall_s
+    );
+    match &profile.stepper {
+        Some(stepper) => {
+            print_profile(stepper, profile.steps, profile.wall_s);
+            if let Some(outside) = profile.outside_stepper_s {
+                println!(
+                    "{:<32} {:>8} {:>10.4} {:>6.1}%",
+                    "outside the stepper (recorders)",
+                    "",
+                    outside,
+                    100.0 * outside / profile.wall_s.max(1e-300)
+                );
+            }
+        }
+        None => {
+            println!("{:<32} {:>10} {:>7}", "phase", "s", "share");
+            for ph in &profile.phases {
+                println!(
+                    "{:<32} {:>10.4} {:>6.1}%",
+                    ph.name,
+                    ph.seconds,
+                    100.0 * ph.seconds / profile.wall_s.max(1e-300)
+                );
+            }
+        }
+    }
+}

@@ -325,11 +325,19 @@ fn a_run_writes_a_directory_a_user_can_open() {
 
 #[test]
 fn loads_are_bit_identical_for_one_and_two_threads() {
+    // Profiled, which changes no bit: the CPU's profile is its phases.
     let (a, b) = (tmp("t1"), &reference_tiny().0);
-    assert!(run_tiny(&a, &["--threads", "1"]).status.success());
+    assert!(run_tiny(&a, &["--threads", "1", "--profile"]).status.success());
     for f in ["loads.csv", "bond_breaks.csv"] {
         assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f}");
     }
+    let profile: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("profile.json")).unwrap()).unwrap();
+    assert_eq!(profile["backend"], "cpu");
+    assert!(profile["stepper"].is_null(), "{profile}");
+    let phases: f64 = profile["phases"].as_array().unwrap().iter().map(|p| p["seconds"].as_f64().unwrap()).sum();
+    let wall = profile["wall_s"].as_f64().unwrap();
+    assert!(phases > 0.0 && phases <= wall, "the phases take {phases} s of {wall} s");
     let _ = std::fs::remove_dir_all(a);
 }
 
@@ -925,9 +933,28 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     assert!(bytes("largest_buffer_bytes") > 0 && bytes("largest_buffer_bytes") <= bytes("binding_limit_bytes"));
     assert_eq!(v["gpu"]["largest_buffer"], "BondState", "the bonds' incremental state is the largest buffer");
 
+    // Profiled, which changes no bit: the killed run below is not, and gives the same bytes.
     let straight = tmp("gpu-straight");
-    let out = run_tiny(&straight, &["--backend", "gpu"]);
+    let out = run_tiny(&straight, &["--backend", "gpu", "--profile"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let profile: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(straight.join("profile.json")).unwrap()).unwrap();
+    let (steps, wall) = (profile["steps"].as_u64().unwrap(), profile["wall_s"].as_f64().unwrap());
+    let host = profile["stepper"]["host"].as_array().unwrap();
+    let waited = host.iter().find(|h| h["name"] == "waiting for batches").expect("the batches waited for");
+    assert!(waited["count"].as_u64().unwrap() > 0 && waited["seconds"].as_f64().unwrap() > 0.0, "{waited}");
+    let host_s: f64 = host.iter().map(|h| h["seconds"].as_f64().unwrap()).sum();
+    assert!(host_s <= wall, "the host's parts take {host_s} s of {wall} s");
+    let kernels = profile["stepper"]["kernels"].as_array().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("waiting for batches") && stdout.contains("outside the stepper"), "{stdout}");
+    if !kernels.is_empty() {
+        let bonds = kernels.iter().find(|k| k["name"] == "bonds").expect("the bond pass timed");
+        assert!(bonds["count"].as_u64().unwrap() >= steps, "{bonds} in {steps} steps");
+        let device_s: f64 = kernels.iter().map(|k| k["seconds"].as_f64().unwrap()).sum();
+        assert!(device_s > 0.0 && device_s <= wall, "the kernels take {device_s} s of {wall} s");
+        assert!(stdout.contains("kernels on the device's clock"), "{stdout}");
+    }
     for f in ["loads.csv", "bond_breaks.csv", "energy.csv", "summary.json", "loads.png", "frames.pvd", "case.toml"] {
         assert!(straight.join(f).exists(), "a GPU run writes {f}");
     }

@@ -8,6 +8,7 @@
 use crate::energy::EnergyState;
 use crate::math::Vec3;
 use crate::world::{EngineError, MotionExtremes, World};
+use serde::{Deserialize, Serialize};
 
 /// Why a stepper could not advance the world.
 #[derive(Debug, thiserror::Error)]
@@ -94,6 +95,54 @@ pub trait Stepper {
     fn device_memory(&self) -> Option<(u64, u64)> {
         None
     }
+
+    /// Starts measuring where the stepper's time goes, from zero ([`Profiling::Host`],
+    /// [`Profiling::Kernels`]), or stops ([`Profiling::Off`]); returns whether it profiles. A
+    /// stepper that measures nothing of its own (the CPU's: its phases are
+    /// [`World::timings`]) keeps the default and returns `false`. Profiling changes no result.
+    fn set_profiling(&mut self, _profiling: Profiling) -> bool {
+        false
+    }
+
+    /// Where the time went since profiling started; `None` where the stepper does not profile.
+    fn profile(&self) -> Option<Profile> {
+        None
+    }
+}
+
+/// What a stepper measures of where its time goes ([`Stepper::set_profiling`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Profiling {
+    #[default]
+    Off,
+    /// The host's wall time by part of its work: a clock read at each part, which costs
+    /// nothing measurable.
+    Host,
+    /// The host's wall time, and each kernel's time on the device's own clock, where the
+    /// device has one. A GPU stepper then records each dispatch as a pass of its own, which
+    /// costs the device a little time between the kernels and the host a little to record.
+    Kernels,
+}
+
+/// Where a stepper's time went ([`Stepper::profile`]): each kernel's time on the device's own
+/// clock, and the host's wall time in each part of [`Stepper::advance`] and the other calls,
+/// waiting on the device included.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Profile {
+    /// The kernels, in the order they run in a step; empty where the device has no clock.
+    pub kernels: Vec<ProfileEntry>,
+    /// The parts of the host's work; they do not overlap.
+    pub host: Vec<ProfileEntry>,
+}
+
+/// One line of a [`Profile`].
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ProfileEntry {
+    pub name: String,
+    /// Time spent, s.
+    pub seconds: f64,
+    /// How often it ran (dispatches of a kernel, calls of a part of the host's work).
+    pub count: u64,
 }
 
 /// The reference stepper: [`World::step`] on the CPU's threads.

@@ -211,6 +211,20 @@ pub struct PhaseTimes {
     pub integration: Duration,
 }
 
+impl PhaseTimes {
+    /// The phases by name, in the step's order of the report.
+    pub fn named(&self) -> [(&'static str, Duration); 6] {
+        [
+            ("neighbours", self.neighbours),
+            ("contacts", self.contacts),
+            ("bonds", self.bonds),
+            ("mesh", self.mesh),
+            ("water", self.water),
+            ("integration", self.integration),
+        ]
+    }
+}
+
 /// The whole simulated state. Serialising it is a checkpoint.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct World {

@@ -60,6 +60,9 @@ pub struct Gpu {
     pub adapter: AdapterReport,
     /// The largest storage buffer the device binds, bytes.
     pub max_buffer: u64,
+    /// Whether the device writes timestamps at the start and end of a pass (wgpu
+    /// `TIMESTAMP_QUERY`), which a profile of the kernels needs.
+    pub timestamps: bool,
 }
 
 impl fmt::Debug for Gpu {
@@ -121,9 +124,13 @@ impl Gpu {
             return Err(GpuError::NoAdapter { found: all.iter().map(report).collect() });
         };
         let limits = adapter.limits();
+        // Timestamps only time a profile (GpuStepper::set_profiling); a device without them
+        // runs the same.
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let optional = if timestamps { wgpu::Features::TIMESTAMP_QUERY } else { wgpu::Features::empty() };
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("icetank"),
-            required_features: REQUIRED,
+            required_features: REQUIRED | optional,
             required_limits: limits.clone(),
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,
@@ -131,7 +138,7 @@ impl Gpu {
         }))
         .map_err(|e| GpuError::Device { adapter: report(adapter).name, what: e.to_string() })?;
         let max_buffer = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
-        Ok(Gpu { device, queue, adapter: report(adapter), max_buffer })
+        Ok(Gpu { device, queue, adapter: report(adapter), max_buffer, timestamps })
     }
 }
 

@@ -41,6 +41,7 @@ mod candidates;
 pub mod device;
 mod lists;
 pub mod motion;
+mod profile;
 mod reorder;
 mod scan;
 pub mod stepper;

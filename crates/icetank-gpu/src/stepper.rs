@@ -18,6 +18,7 @@ use crate::candidates::{self, CandidateFinder, ListSize};
 use crate::device::{Gpu, WORKGROUP, groups, storage_group, storage_layout};
 use crate::lists::{Grid, ListBuilder, StepBuffers};
 use crate::motion::{MOTION_RING, MotionRing, ring_slot, same_bits};
+use crate::profile::{Part, Profiler};
 use crate::reorder::{Renumbering, Rows};
 use bytemuck::{Pod, Zeroable};
 use icetank_core::bonds::{BondBreak, BondOutput, BondState, BreakMode};
@@ -25,14 +26,18 @@ use icetank_core::contact::damping_ratio_for_restitution;
 use icetank_core::energy::{EnergyLedger, EnergyState};
 use icetank_core::math::GRAVITY;
 use icetank_core::particles::ParticleKind;
-use icetank_core::stepper::{LoadSums, Stepper, StepperError};
+use icetank_core::stepper::{LoadSums, Profile, Profiling, Stepper, StepperError};
 use icetank_core::structures::{Candidates, MeshForce, StructureLoad};
 use icetank_core::{MotionExtremes, Real, StateSummary, Vec3, World};
 use std::f64::consts::PI;
+use std::time::Instant;
 
 /// Steps recorded into one submission at most: the host reads the control block once per
 /// batch, so this bounds how long it waits before it learns of an event.
 pub(crate) const BATCH: u64 = 256;
+
+/// The fewest steps a batch is cut to after an event (see [`GpuStepper::batch`]).
+const SHORTEST_BATCH: u64 = 2;
 
 /// Why the recording stopped (Control.halt in common.wgsl).
 const HALT_REBUILD: u32 = 1;
@@ -299,6 +304,15 @@ pub struct GpuStepper {
     motion_sent: std::cell::RefCell<MotionRing>,
     /// Each structure's accumulated load as mesh_motion holds it, when the host knows it.
     sums_sent: std::cell::RefCell<Vec<[f64; 7]>>,
+    /// Where the time goes, while profiling.
+    profiler: std::cell::RefCell<Option<Profiler>>,
+    /// Steps the next batch records at most. A batch that an event halts has recorded the
+    /// steps after it too, and each of their dispatches still runs (every invocation reads the
+    /// halt and returns): in a tow that breaks the ice those made ten dispatches for each one
+    /// that stepped. So a batch halted early makes the next one twice the steps it ran (at
+    /// least [`SHORTEST_BATCH`]), and one that ran all the steps it was let record makes the
+    /// next twice as long, up to [`BATCH`]. Where batches end changes no result.
+    batch: u64,
 }
 
 /// What a stepper has moved between host and device, bytes.
@@ -445,6 +459,8 @@ impl GpuStepper {
             candidates_stale: Default::default(),
             motion_sent: std::cell::RefCell::new(MotionRing::new(0)),
             sums_sent: Default::default(),
+            profiler: Default::default(),
+            batch: BATCH,
         })
     }
 
@@ -493,6 +509,18 @@ impl GpuStepper {
     fn count(&self, up: u64, down: u64) {
         let t = self.traffic.get();
         self.traffic.set(Traffic { uploaded: t.uploaded + up, downloaded: t.downloaded + down });
+    }
+
+    /// The time now, while profiling.
+    fn clock(&self) -> Option<Instant> {
+        self.profiler.borrow().is_some().then(Instant::now)
+    }
+
+    /// Adds the wall time since `since` (from [`Self::clock`]) to a part of the host's work.
+    fn book(&self, part: Part, since: Option<Instant>) {
+        if let (Some(t), Some(p)) = (since, self.profiler.borrow_mut().as_mut()) {
+            p.book(part, t);
+        }
     }
 
     /// The adapter the stepper runs on.
@@ -552,6 +580,11 @@ impl GpuStepper {
             internal,
             largest: largest.map(|a| (a.name.clone(), a.size)).unwrap_or_default(),
         })
+    }
+
+    /// Whether the device times its kernels for a profile (wgpu `TIMESTAMP_QUERY`).
+    pub fn times_kernels(&self) -> bool {
+        self.gpu.timestamps
     }
 
     /// The largest buffer the device binds, bytes.
@@ -646,7 +679,9 @@ impl GpuStepper {
         // After a reorder the host's positions are the device's, and the rebuild is recorded.
         let reordered = world.reorder_due();
         if reordered {
+            let t = self.clock();
             self.reorder(world)?;
+            self.book(Part::Reorders, t);
             self.build_list(world)?;
             if with_structures {
                 world.update_candidates();
@@ -1086,53 +1121,60 @@ impl GpuStepper {
         resume: bool,
         sums: &[[f64; 7]],
     ) -> Result<(Control, Vec<[f64; 14]>), StepperError> {
+        let recording = self.clock();
         let (full, open_end, motion) = (plan.full, plan.open_end, &plan.motion);
         let queue = &self.gpu.queue;
         let control = Control { first: ring_slot(first) as u32, ..Control::default() };
         queue.write_buffer(&self.buffers[Slot::Control as usize], 0, bytemuck::bytes_of(&control));
         self.count(std::mem::size_of::<Control>() as u64, 0);
         self.send_motion(first, motion, sums);
+        let passes = self.batch_passes(full, open_end, resume);
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
-        {
-            let mut pass = encoder.begin_compute_pass(&Default::default());
-            pass.set_bind_group(0, self.bind_group.as_ref(), &[]);
-            let mut dispatch = |p: Pass| self.dispatch(&mut pass, p);
-            let tail = [
-                Pass::Contacts,
-                Pass::Bonds,
-                Pass::Gather,
-                Pass::Mesh,
-                Pass::MeshApply,
-                Pass::MeshLoad,
-                Pass::Kick,
-                Pass::CrushWatch,
-                Pass::LedgerTotal,
-                Pass::EndOfStep,
-            ];
-            if self.reference_due.get() {
-                dispatch(Pass::SetReference);
+        let profiler = self.profiler.borrow();
+        // While profiling on a device with timestamps, each dispatch is a pass of its own that
+        // the device times (the same kernels in the same order).
+        let timed: Vec<usize> = match profiler.as_ref().filter(|p| p.times_kernels()) {
+            None => {
+                let mut pass = encoder.begin_compute_pass(&Default::default());
+                pass.set_bind_group(0, self.bind_group.as_ref(), &[]);
+                passes.iter().for_each(|&p| self.dispatch(&mut pass, p));
+                Vec::new()
             }
-            for s in 0..full {
-                if !(resume && s == 0) {
-                    dispatch(Pass::KickDrift);
-                    dispatch(Pass::Watch);
+            Some(profiler) => {
+                let mut timed = Vec::new();
+                for &p in &passes {
+                    let writes = profiler.writes(timed.len());
+                    let timing = writes.is_some();
+                    let mut pass = encoder
+                        .begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: writes });
+                    pass.set_bind_group(0, self.bind_group.as_ref(), &[]);
+                    self.dispatch(&mut pass, p);
+                    if timing {
+                        timed.push(p as usize);
+                    }
                 }
-                for p in tail {
-                    dispatch(p);
-                }
+                profiler.record_copy(&mut encoder, timed.len());
+                timed
             }
-            if open_end {
-                dispatch(Pass::KickDrift);
-                dispatch(Pass::Watch);
-            }
-        }
+        };
+        drop(profiler);
         queue.submit([encoder.finish()]);
+        self.book(Part::Recording, recording);
         self.reference_due.set(false);
         // The control block, and of each structure only its two loads (14 floats).
         let kinematics = &self.buffers[Slot::MeshMotion as usize];
         let mut ranges = vec![(&self.buffers[Slot::Control as usize], 0, Control::OUTCOME)];
         ranges.extend((0..motion.len()).map(|s| (kinematics, (s * motion_stride() * 8) as u64, 14 * 8)));
+        let waiting = self.clock();
         let got = self.read_ranges(&ranges)?;
+        self.book(Part::Waiting, waiting);
+        if !timed.is_empty() {
+            let reading = self.clock();
+            if let Some(p) = self.profiler.borrow_mut().as_mut() {
+                p.read(&self.gpu.device, &timed).map_err(device_error)?;
+            }
+            self.book(Part::Profiling, reading);
+        }
         let loads: Vec<[f64; 14]> = got[1..]
             .iter()
             .map(|bytes| {
@@ -1173,11 +1215,44 @@ impl GpuStepper {
         }
     }
 
-    /// Records pass `p` over its items (none when it has none).
-    fn dispatch(&self, pass: &mut wgpu::ComputePass, p: Pass) {
+    /// The passes of a batch of `full` whole steps (the first from its contact pass on when
+    /// `resume`), then, with `open_end`, the opening of one more: only those with items.
+    fn batch_passes(&self, full: u64, open_end: bool, resume: bool) -> Vec<Pass> {
+        let tail = [
+            Pass::Contacts,
+            Pass::Bonds,
+            Pass::Gather,
+            Pass::Mesh,
+            Pass::MeshApply,
+            Pass::MeshLoad,
+            Pass::Kick,
+            Pass::CrushWatch,
+            Pass::LedgerTotal,
+            Pass::EndOfStep,
+        ];
+        let opening = [Pass::KickDrift, Pass::Watch];
+        let mut passes = Vec::new();
+        if self.reference_due.get() {
+            passes.push(Pass::SetReference);
+        }
+        for s in 0..full {
+            if !(resume && s == 0) {
+                passes.extend(opening);
+            }
+            passes.extend(tail);
+        }
+        if open_end {
+            passes.extend(opening);
+        }
+        passes.retain(|&p| self.items(p) > 0);
+        passes
+    }
+
+    /// The items pass `p` runs over.
+    fn items(&self, p: Pass) -> u32 {
         let z = self.sizes;
         let with_mesh = z.structures > 0;
-        let items = match p {
+        match p {
             Pass::KickDrift
             | Pass::Watch
             | Pass::Gather
@@ -1193,7 +1268,12 @@ impl GpuStepper {
             Pass::MeshApply => z.particles * with_mesh as u32,
             Pass::MeshLoad => z.structures,
             Pass::EndOfStep | Pass::LedgerTotal | Pass::HeldTotal | Pass::SummaryTotal | Pass::CrushAway => 1,
-        };
+        }
+    }
+
+    /// Records pass `p` over its items (none when it has none).
+    fn dispatch(&self, pass: &mut wgpu::ComputePass, p: Pass) {
+        let items = self.items(p);
         if items == 0 {
             return;
         }
@@ -1431,12 +1511,16 @@ impl Stepper for GpuStepper {
     }
 
     fn advance(&mut self, world: &mut World, steps: u64, loads_out: &mut [LoadSums]) -> Result<(), StepperError> {
+        let began = self.clock();
+        let parts = self.profiler.borrow().as_ref().map_or(0.0, Profiler::parts);
         if !world.is_prepared() {
             world.prepare();
             self.resident = None;
         }
         if self.resident != Some(stamp(world)) {
+            let t = self.clock();
             self.upload(world)?;
+            self.book(Part::Upload, t);
             self.stale = false;
         }
         self.resident = None;
@@ -1456,9 +1540,14 @@ impl Stepper for GpuStepper {
         while done < steps {
             // A batch ends at the next step the guards run at, as World::step runs them.
             let to_guard = guard_every - world.steps % guard_every;
-            let plan = plan(world, (steps - done).min(BATCH).min(to_guard), resume);
+            let plan = plan(world, (steps - done).min(self.batch).min(to_guard), resume);
             let (control, loads) = self.run_batch(world.steps, &plan, resume, &sums)?;
             let completed = control.step as u64;
+            if completed < plan.full {
+                self.batch = (2 * completed).clamp(SHORTEST_BATCH, BATCH);
+            } else if plan.full == self.batch {
+                self.batch = (2 * self.batch).min(BATCH);
+            }
             // Host-side structures follow the steps that ran (the resumed one moved already).
             // The last step's start time is what its crushing records carry.
             let mut last_start = world.time;
@@ -1489,19 +1578,28 @@ impl Stepper for GpuStepper {
             if completed > 0 {
                 self.stale = true;
             }
-            match control.halt {
-                0 if !plan.open_end => {}
+            let t = self.clock();
+            let reordering = self.profiler.borrow().as_ref().map_or(0.0, |p| p.seconds(Part::Reorders));
+            let part = match control.halt {
+                0 if !plan.open_end => None,
                 // A structure is due a candidate search, on the device (only the lists' sizes
                 // come down), or on the host when it builds every list.
-                0 if !self.host_lists => self.find_candidates(world)?,
+                0 if !self.host_lists => {
+                    self.find_candidates(world)?;
+                    Some(Part::Searches)
+                }
                 0 => {
                     self.download(world, &[Slot::State, Slot::MeshDyn])?;
                     world.update_candidates();
                     self.upload_slots(world, &MESH)?;
+                    Some(Part::Searches)
                 }
                 // New lists and candidates, built on the device (its buffers renumbered first
                 // when the rebuild reorders).
-                HALT_REBUILD if !self.host_lists => self.rebuild_on_device(world)?,
+                HALT_REBUILD if !self.host_lists => {
+                    self.rebuild_on_device(world)?;
+                    Some(Part::Rebuilds)
+                }
                 // A state that may have blown up is checked (World::rebuild_neighbours): the
                 // host does that, with the whole state.
                 HALT_REBUILD | HALT_SUSPECT => {
@@ -1510,12 +1608,14 @@ impl Stepper for GpuStepper {
                     world.update_candidates();
                     self.upload(world)?;
                     self.stale = false;
+                    Some(Part::RebuildsOnHost)
                 }
                 // Bonds failed and no element is to be crushed away: their pairs join the
                 // contact list, and only the contact list moves.
                 HALT_EVENT if control.pending & PENDING_CRUSH == 0 => {
                     let pairs = self.take_failures(world, control.failures)?;
                     self.append_contacts(world, &pairs)?;
+                    Some(Part::Failures)
                 }
                 // Elements are to be crushed away (and bonds may have failed): the failures'
                 // pairs join the contact list first, as World::step pushes them before it
@@ -1526,15 +1626,25 @@ impl Stepper for GpuStepper {
                         self.append_contacts(world, &pairs)?;
                     }
                     self.crush_on_device(world, last_start)?;
+                    Some(Part::Crushing)
                 }
                 other => return Err(device_error(format!("the control block reads halt = {other}"))),
+            };
+            if let (Some(t), Some(part), Some(p)) = (t, part, self.profiler.borrow_mut().as_mut()) {
+                // A reorder inside a rebuild is booked on its own.
+                let reordering = p.seconds(Part::Reorders) - reordering;
+                p.add(part, t.elapsed().as_secs_f64() - reordering);
             }
             if completed > 0 && world.steps.is_multiple_of(guard_every) {
+                let t = self.clock();
                 self.check_guards(world)?;
+                self.book(Part::Guards, t);
             }
         }
         if !self.lazy && self.stale {
+            let t = self.clock();
             self.download_all(world)?;
+            self.book(Part::Downloads, t);
             self.stale = false;
         }
         for (out, l) in loads_out.iter_mut().zip(&sums) {
@@ -1548,6 +1658,9 @@ impl Stepper for GpuStepper {
             };
         }
         self.resident = Some(stamp(world));
+        if let (Some(t), Some(p)) = (began, self.profiler.borrow_mut().as_mut()) {
+            p.book_advance(t, parts);
+        }
         Ok(())
     }
 
@@ -1557,7 +1670,9 @@ impl Stepper for GpuStepper {
 
     fn sync(&mut self, world: &mut World) -> Result<(), StepperError> {
         if self.stale && self.resident == Some(stamp(world)) {
+            let t = self.clock();
             self.download_all(world)?;
+            self.book(Part::Downloads, t);
             self.stale = false;
             // The world's contact list is the device's now, and so is its length: the device
             // still holds this world, and the next advance takes nothing up.
@@ -1572,14 +1687,22 @@ impl Stepper for GpuStepper {
         }
         match self.summary {
             Some((at, s)) if at == stamp(world) => Ok(s.extremes),
-            _ => Ok(self.summary_on_device(world)?.extremes),
+            _ => {
+                let t = self.clock();
+                let extremes = self.summary_on_device(world)?.extremes;
+                self.book(Part::Downloads, t);
+                Ok(extremes)
+            }
         }
     }
 
     fn energy_state(&mut self, world: &mut World) -> Result<EnergyState, StepperError> {
         // The device sums what it holds; the rest of the world stays as old as it was.
         if self.resident == Some(stamp(world)) {
-            return self.energy_on_device(world);
+            let t = self.clock();
+            let energy = self.energy_on_device(world);
+            self.book(Part::Energy, t);
+            return energy;
         }
         Ok(world.energy_state())
     }
@@ -1595,6 +1718,18 @@ impl Stepper for GpuStepper {
 
     fn device_memory(&self) -> Option<(u64, u64)> {
         self.memory_held().map(|m| (m.allocated, m.reserved))
+    }
+
+    fn set_profiling(&mut self, profiling: Profiling) -> bool {
+        let kernels = profiling == Profiling::Kernels;
+        *self.profiler.get_mut() =
+            (profiling != Profiling::Off).then(|| Profiler::new(&self.gpu, PASSES.len(), kernels));
+        profiling != Profiling::Off
+    }
+
+    fn profile(&self) -> Option<Profile> {
+        let names: Vec<&str> = PASSES.iter().map(|p| p.2).collect();
+        self.profiler.borrow().as_ref().map(|p| p.report(&names))
     }
 }
 

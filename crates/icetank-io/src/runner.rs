@@ -10,7 +10,7 @@ use crate::recorders::{BreakRecorder, EnergyRecorder, Extremes, FrameRecorder, L
 use crate::report::{lindqvist_for_case, read_loads, stats_report};
 use icetank_core::World;
 use icetank_core::analysis::stats::PeakRule;
-use icetank_core::stepper::{CpuStepper, LoadSums, Stepper, StepperError};
+use icetank_core::stepper::{CpuStepper, LoadSums, Profile, ProfileEntry, Profiling, Stepper, StepperError};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -39,6 +39,57 @@ pub struct RunOptions {
     pub stop_after_steps: Option<u64>,
     /// The stepper of the case's run.backend.
     pub stepper: StepperFactory,
+    /// What to measure of where the wall time goes ([`Profiling::Off`]: nothing); the rest
+    /// writes profile.json ([`RunProfile`]).
+    pub profile: Profiling,
+}
+
+/// Where a run's wall time went, in this process's part of it (`icetank run --profile`):
+/// `profile.json` in the run directory, written when the run stops or finishes.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RunProfile {
+    /// "cpu" or "gpu".
+    pub backend: String,
+    /// Steps this process ran.
+    pub steps: u64,
+    /// Wall time of the time loop in this process, s.
+    pub wall_s: f64,
+    /// The stepper's own profile (the GPU's: each kernel on the device's clock, the host's
+    /// work by part); null for the CPU's, whose phases follow.
+    pub stepper: Option<Profile>,
+    /// The CPU engine's phases ([`World::timings`]), s; zero on the GPU backend.
+    pub phases: Vec<ProfileEntry>,
+    /// Wall time outside the stepper's calls (the recorders, frames, snapshots, checkpoints),
+    /// s; null where the stepper does not profile.
+    pub outside_stepper_s: Option<f64>,
+}
+
+impl RunProfile {
+    fn measure(stepper: &dyn Stepper, world: &World, steps: u64, wall_s: f64) -> Self {
+        let stepper_profile = stepper.profile();
+        let phases = world
+            .timings
+            .named()
+            .into_iter()
+            .map(|(name, d)| ProfileEntry { name: name.into(), seconds: d.as_secs_f64(), count: 0 })
+            .collect();
+        let outside =
+            stepper_profile.as_ref().map(|p| (wall_s - p.host.iter().fold(0.0, |sum, h| sum + h.seconds)).max(0.0));
+        RunProfile {
+            backend: stepper.backend().into(),
+            steps,
+            wall_s,
+            stepper: stepper_profile,
+            phases,
+            outside_stepper_s: outside,
+        }
+    }
+
+    fn write(&self, dir: &Path) -> Result<(), IoError> {
+        let p = dir.join("profile.json");
+        let json = serde_json::to_string_pretty(self).map_err(|e| IoError::Other(e.to_string()))?;
+        std::fs::write(&p, json + "\n").map_err(|e| IoError::file(&p, e))
+    }
 }
 
 #[derive(Debug)]
@@ -445,6 +496,10 @@ fn drive(
     // The run reads the bonds, contacts and forces only at samples, frames, snapshots and
     // checkpoints: it syncs the world there.
     stepper.set_lazy(true);
+    if opts.profile != Profiling::Off {
+        stepper.set_profiling(opts.profile);
+        world.timings = Default::default();
+    }
     let result: Result<(), RunError> = (|| {
         while world.steps < total {
             let events = Events {
@@ -566,6 +621,10 @@ fn drive(
     loads.flush()?;
     breaks.flush()?;
     energy.flush()?;
+    if opts.profile != Profiling::Off {
+        RunProfile::measure(stepper.as_ref(), world, world.steps - steps_at_start, started.elapsed().as_secs_f64())
+            .write(dir)?;
+    }
     if let Err(e) = result {
         set_status(dir, &format!("failed: {e}"))?;
         return Err(e);

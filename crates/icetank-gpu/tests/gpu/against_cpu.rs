@@ -5,7 +5,7 @@ use crate::harness;
 use icetank_core::bonds::{BondParameters, BreakMode};
 use icetank_core::lattice::{add_bonded_sites, hcp_cells};
 use icetank_core::particles::{ParticleKind, ParticleSpec};
-use icetank_core::stepper::{CpuStepper, LoadSums, Stepper};
+use icetank_core::stepper::{CpuStepper, LoadSums, Profiling, Stepper};
 use icetank_core::water::Water;
 use icetank_core::{ContactMaterial, Plane, Vec3, World, WorldParameters};
 
@@ -230,6 +230,73 @@ fn a_towed_cylinder_crushing_the_ice_crushes_the_same_elements_on_both_backends(
 fn a_towed_cylinder_breaking_and_crushing_the_ice_breaks_and_crushes_alike_on_both_backends() {
     let (crushed, failing) = compare_towed_cylinder(Some(300e3));
     assert!(crushed > 0 && failing > 0, "elements are crushed away ({crushed}) and bonds fail ({failing} steps)");
+}
+
+/// Profiling times each kernel in a pass of its own and clocks the host's work; the run is
+/// the same bits, and the times add up: no part is longer than the run, the kernels ran at
+/// every step, and the events of a breaking tow are booked where they happened.
+#[test]
+fn profiling_a_gpu_run_changes_no_bit_and_accounts_for_its_time() {
+    let Some(mut plain) = harness::gpu() else { return };
+    let Some(mut profiled) = harness::gpu() else { return };
+    let (mut a, mut b) = (towed_cylinder(), towed_cylinder());
+    for g in [&mut plain, &mut profiled] {
+        g.set_lazy(true);
+    }
+    assert!(profiled.set_profiling(Profiling::Kernels));
+    let started = std::time::Instant::now();
+    let steps = 1_500;
+    for _ in 0..steps / 100 {
+        profiled.advance(&mut b, 100, &mut [LoadSums::default()]).unwrap();
+    }
+    let wall = started.elapsed().as_secs_f64();
+    for _ in 0..steps / 100 {
+        plain.advance(&mut a, 100, &mut [LoadSums::default()]).unwrap();
+    }
+    let profile = profiled.profile().expect("a profile");
+    assert!(plain.profile().is_none(), "no profile unless asked for");
+    plain.sync(&mut a).unwrap();
+    profiled.sync(&mut b).unwrap();
+    assert_eq!(a.particles.positions, b.particles.positions);
+    assert_eq!(a.particles.angular_velocities, b.particles.angular_velocities);
+    assert_eq!(a.broken, b.broken);
+    assert_eq!(a.crushed_away(), b.crushed_away());
+    assert_eq!(a.energy, b.energy);
+    eprintln!(
+        "{} elements, {} bonds, {steps} steps in {wall:.2} s profiled: {profile:#?}",
+        b.particles.len(),
+        b.bonds.len()
+    );
+    let host = |name: &str| profile.host.iter().find(|h| h.name == name);
+    let host_sum: f64 = profile.host.iter().map(|h| h.seconds).sum();
+    assert!(host_sum <= wall, "the host's parts take {host_sum} s of a {wall} s run");
+    assert!(host("waiting for batches").is_some_and(|h| h.seconds > 0.0 && h.count >= steps / 100));
+    for (event, happened) in [
+        ("list rebuilds", b.neighbours.builds > 1),
+        ("locality reorders", profiled.device_reorders() > 0),
+        ("candidate searches", profiled.device_searches() > 0),
+        ("bond failures", !b.breaks.is_empty()),
+    ] {
+        assert!(happened, "the tow has {event}");
+        assert!(host(event).is_some_and(|h| h.count > 0 && h.seconds > 0.0), "{event} booked");
+    }
+    if !profiled.times_kernels() {
+        assert!(profile.kernels.is_empty(), "no kernel times without the device's timestamps");
+        return;
+    }
+    let kernels: f64 = profile.kernels.iter().map(|k| k.seconds).sum();
+    assert!(kernels > 0.0 && kernels <= wall, "the kernels take {kernels} s of a {wall} s run");
+    // Each step's kernels ran at least once a step (a batch that halts records its later
+    // steps, which return at once); those with no items (the contacts, before any) did not.
+    for name in ["kick_drift", "watch", "bonds", "gather", "kick", "mesh_apply", "mesh_load", "end_of_step"] {
+        let k = profile.kernels.iter().find(|k| k.name == name).unwrap_or_else(|| panic!("{name} timed"));
+        assert!(k.count >= steps && k.seconds > 0.0, "{name}: {} dispatches in {steps} steps", k.count);
+    }
+    // After an event the batches are cut short: the steps recorded after a halt, which only
+    // return, are fewer than those that stepped (there were ten times as many when every
+    // batch recorded up to the next load sample).
+    let opened = profile.kernels.iter().find(|k| k.name == "kick_drift").map_or(0, |k| k.count);
+    assert!(opened <= 2 * steps, "{opened} dispatches of kick_drift in {steps} steps");
 }
 
 /// 2,000 steps of the towed cylinder on both backends; returns the elements crushed away and
