@@ -80,8 +80,12 @@ pub(crate) fn print_profile(p: &icetank_core::stepper::Profile, steps: u64, wall
     }
 }
 
-/// The profile a run wrote (profile.json), as tables: the stepper's, or the CPU's phases.
+/// The profile a run wrote (profile.json), as tables: the stepper's, or the CPU's phases. A
+/// host that captures the command reads the file itself.
 pub(crate) fn print_run_profile(dir: &Path) {
+    if catch(|_| ()) {
+        return;
+    }
     let p = dir.join("profile.json");
     let profile: icetank_io::runner::RunProfile = match std::fs::read_to_string(&p)
         .map_err(|e| e.to_string())

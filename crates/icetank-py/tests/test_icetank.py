@@ -53,7 +53,7 @@ def tiny_sets():
 @pytest.fixture(scope="module")
 def python_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("py") / "run"
-    return icetank.load_case(CASE, preset="smoke", set=TINY).run(out=out, threads=1, progress=False)
+    return icetank.load_case(CASE, preset="smoke", set=TINY).run(out=out, threads=1, progress=False, profile="host")
 
 
 @pytest.fixture(scope="module")
@@ -71,6 +71,13 @@ def test_python_and_the_command_line_write_byte_identical_outputs(python_run, cl
         assert (python_run.dir / name).read_bytes() == (cli_run.dir / name).read_bytes(), name
     assert python_run.summary["ice_load_n"] == cli_run.summary["ice_load_n"]
     assert python_run.summary["bonds"]["broken"] > 0, "the tiny case breaks ice"
+    # The Python run was profiled, which changed no bit: the CPU's profile is its phases.
+    profile = python_run.profile
+    assert profile["backend"] == "cpu" and profile["stepper"] is None
+    phases = sum(p["seconds"] for p in profile["phases"])
+    assert 0 < phases <= profile["wall_s"], profile
+    with pytest.raises(icetank.RunError, match="not profiled"):
+        cli_run.profile
 
 
 def test_run_loads_equal_loads_csv(python_run):

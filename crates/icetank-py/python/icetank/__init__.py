@@ -155,6 +155,7 @@ class Case:
         backend: Optional[str] = None,
         progress: bool = True,
         checkpoint_every: Optional[str] = None,
+        profile: Optional[str] = None,
     ) -> "Run":
         """Runs the case into ``out`` (default ``runs/<case name>[-<preset>]`` below the working
         directory) and returns the finished :class:`Run`.
@@ -165,11 +166,17 @@ class Case:
         bit-identically. ``threads`` changes the speed, never the result. ``backend`` is ``"cpu"``
         (the default) or ``"gpu"`` (a Vulkan adapter with 64-bit float shaders; docs/gpu.md).
         ``checkpoint_every`` is simulated seconds (``"0.5"``) or wall clock (``"30s"``,
-        ``"10min"``).
+        ``"10min"``). ``profile`` (``"host"`` or ``"kernels"``) measures where the wall time
+        goes, into :attr:`Run.profile` (docs/gpu.md); it changes no result.
         """
         words = ["run", *self._words()]
         words += _flags(
-            out=out, threads=threads, backend=backend, checkpoint_every=checkpoint_every, quiet=not progress
+            out=out,
+            threads=threads,
+            backend=backend,
+            checkpoint_every=checkpoint_every,
+            quiet=not progress,
+            profile=profile,
         )
         _, directory = _command(words, threads)
         assert directory is not None
@@ -251,6 +258,18 @@ class Run:
         p = self.dir / "summary.json"
         if not p.exists():
             raise RunError(f"{self.dir}: no summary.json: the run has not finished (status: {self.status})")
+        with open(p) as f:
+            return json.load(f)
+
+    @property
+    def profile(self) -> Dict[str, Any]:
+        """profile.json as a dict (a run made with ``profile=``): the steps and wall time (s)
+        of the time loop, the stepper's profile (on the GPU each kernel's seconds and
+        dispatches, and the host's parts), the CPU engine's phases, and the time outside the
+        stepper."""
+        p = self.dir / "profile.json"
+        if not p.exists():
+            raise RunError(f"{self.dir}: no profile.json: the run was not profiled (run(profile='host'))")
         with open(p) as f:
             return json.load(f)
 
