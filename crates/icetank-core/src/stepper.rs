@@ -120,7 +120,7 @@ pub enum Profiling {
     Host,
     /// The host's wall time, and each kernel's time on the device's own clock, where the
     /// device has one. A GPU stepper then records each dispatch as a pass of its own, which
-    /// costs the device a little time between the kernels and the host a little to record.
+    /// costs the device a little time between the kernels and the host more to record.
     Kernels,
 }
 

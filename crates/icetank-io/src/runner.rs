@@ -285,7 +285,15 @@ pub fn run_case(
     let dir = &opts.out;
     std::fs::create_dir_all(dir).map_err(|e| IoError::file(dir, e))?;
     // A directory that holds a summary is a finished run; a rerun replaces its outputs.
-    for f in ["summary.json", "checkpoint.bin", "checkpoint.prev.bin", "loads.png", "energy.png", "frames.pvd"] {
+    for f in [
+        "summary.json",
+        "checkpoint.bin",
+        "checkpoint.prev.bin",
+        "loads.png",
+        "energy.png",
+        "frames.pvd",
+        "profile.json",
+    ] {
         let _ = std::fs::remove_file(dir.join(f));
     }
     let _ = std::fs::remove_dir_all(dir.join("frames"));
