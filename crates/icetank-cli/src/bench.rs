@@ -81,7 +81,7 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
     w.timings = Default::default();
     let (moved_before, builds_before) = (stepper.transferred(), w.neighbours.builds);
     // The host's parts cost nothing measurable; timing each kernel costs the device a little.
-    stepper.set_profiling(a.profile.map_or(Profiling::Host, |p| crate::ProfileArg::profiling(Some(p))));
+    stepper.set_profiling(a.profile.map_or(Profiling::Host, crate::ProfileArg::profiling));
     let t = Instant::now();
     advance(stepper.as_mut(), &mut w, a.steps)?;
     let wall = t.elapsed().as_secs_f64();

@@ -127,12 +127,10 @@ pub enum ProfileArg {
 }
 
 impl ProfileArg {
-    pub fn profiling(arg: Option<ProfileArg>) -> icetank_core::stepper::Profiling {
-        use icetank_core::stepper::Profiling;
-        match arg {
-            None => Profiling::Off,
-            Some(ProfileArg::Host) => Profiling::Host,
-            Some(ProfileArg::Kernels) => Profiling::Kernels,
+    pub fn profiling(self) -> icetank_core::stepper::Profiling {
+        match self {
+            ProfileArg::Host => icetank_core::stepper::Profiling::Host,
+            ProfileArg::Kernels => icetank_core::stepper::Profiling::Kernels,
         }
     }
 }
@@ -457,7 +455,7 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
             interrupt,
             stop_after_steps: a.stop_after_steps,
             stepper: make_stepper,
-            profile: ProfileArg::profiling(a.profile),
+            profile: a.profile.map_or(icetank_core::stepper::Profiling::Off, ProfileArg::profiling),
         };
         outcome = resume_case(&lc, &built.plan, built.info.warnings.clone(), &opts, &mut |p| show(&pb, p))?;
         out = dir.clone();
@@ -479,7 +477,7 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
             interrupt,
             stop_after_steps: a.stop_after_steps,
             stepper: make_stepper,
-            profile: ProfileArg::profiling(a.profile),
+            profile: a.profile.map_or(icetank_core::stepper::Profiling::Off, ProfileArg::profiling),
         };
         eprintln!(
             "{}: {} elements, {} bonds, dt = {:.3e} s, {} steps, {} thread(s)",

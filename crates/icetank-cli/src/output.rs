@@ -53,7 +53,7 @@ pub(crate) fn run_dir(dir: &Path) {
 pub(crate) fn print_profile(p: &icetank_core::stepper::Profile, steps: u64, wall: f64) {
     let device = p.kernels.iter().fold(0.0, |sum, k| sum + k.seconds);
     if p.kernels.is_empty() {
-        println!("the device has no timestamps (wgpu TIMESTAMP_QUERY): its kernels are not timed");
+        println!("kernels not timed (--profile=host, or a device without timestamps: wgpu TIMESTAMP_QUERY)");
     } else {
         println!(
             "kernels on the device's clock, {device:.3} s in all ({:.1} µs a step; each dispatch a pass of its own \
