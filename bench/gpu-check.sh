@@ -34,7 +34,9 @@ for line in sys.stdin:
     logs=${ICETANK_CHECK_LOGS:-$dir/logs}
     mkdir -p "$logs"
     # Every test needs the GPU; a missing adapter fails them rather than skipping their GPU half.
-    ICETANK_REQUIRE_GPU=1 "$dir/gpu-tests" --test-threads 2 2>&1 | tee "$logs/tests.log"
+    # With the suite's ignored test: the bond pass in rows of workgroups at paper scale (3 min
+    # on lavapipe, seconds on a GPU).
+    ICETANK_REQUIRE_GPU=1 "$dir/gpu-tests" --include-ignored --test-threads 2 2>&1 | tee "$logs/tests.log"
     ICETANK_BIN="$dir/icetank" bench/gpu.sh "${@:2}" 2>&1 | tee "$logs/bench.log"
     ;;
   *)

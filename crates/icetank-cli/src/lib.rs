@@ -863,10 +863,10 @@ mod tests {
             driver: "test".into(),
             lacks: Vec::new(),
         };
-        let plan = icetank_gpu::MemoryPlan { total: 900_000_000, largest: ("BondState".into(), 300_000_000) };
+        let plan = icetank_gpu::MemoryPlan { total: 900_000_000, largest: ("BondBend".into(), 300_000_000) };
         let info = GpuInfo { adapter, plan, binding_limit: 134_217_728 };
         let why = too_large(&info, 1_000_000).expect("a 300 MB buffer does not bind in 134 MB");
-        assert!(why.contains("BondState buffer takes 300 MB") && why.contains("at most 134 MB"), "{why}");
+        assert!(why.contains("BondBend buffer takes 300 MB") && why.contains("at most 134 MB"), "{why}");
         assert!(why.contains("about 447392 elements fit, the case has 1000000"), "{why}");
         assert!(
             too_large(&GpuInfo { binding_limit: 300_000_000, ..info }, 1_000_000).is_none(),

@@ -931,7 +931,13 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     let bytes = |key: &str| v["gpu"][key].as_u64().unwrap_or_else(|| panic!("gpu.{key} in {v}"));
     assert!(bytes("device_memory_bytes") >= bytes("largest_buffer_bytes"));
     assert!(bytes("largest_buffer_bytes") > 0 && bytes("largest_buffer_bytes") <= bytes("binding_limit_bytes"));
-    assert_eq!(v["gpu"]["largest_buffer"], "BondState", "the bonds' incremental state is the largest buffer");
+    let largest = v["gpu"]["largest_buffer"].as_str().unwrap_or_default();
+    // Three floats a bond (five bonds an element), or three an element for each of the five
+    // planes of the tank: the largest buffers are of about one size.
+    assert!(
+        ["BondShear", "BondBend", "BondForce", "BondTorque", "PlaneSprings"].contains(&largest),
+        "the bonds' buffers or the planes' springs are the largest, not {largest}"
+    );
 
     // Profiled, which changes no bit: the killed run below is not, and gives the same bytes.
     let straight = tmp("gpu-straight");

@@ -123,10 +123,12 @@ enum Slot {
     Kinds,
     Reference,
     BondPairs,
-    BondRest,
-    BondState,
+    BondAxial,
+    BondShear,
+    BondBend,
     BondIntact,
-    BondOut,
+    BondForce,
+    BondTorque,
     Failures,
     BondIncStart,
     BondInc,
@@ -135,7 +137,6 @@ enum Slot {
     ContactOut,
     ContactIncStart,
     ContactInc,
-    Planes,
     PlaneSprings,
     MeshTopo,
     MeshGeom,
@@ -146,7 +147,7 @@ enum Slot {
     Ledger,
 }
 
-const SLOTS: usize = 31;
+const SLOTS: usize = 32;
 
 /// Floats of the ledger's sums, of the energy held (HELD in common.wgsl) and of each of its
 /// partial sums, one per workgroup of the per-element passes (BOOKED).
@@ -344,7 +345,7 @@ pub struct MemoryHeld {
     pub reserved: u64,
     /// What of `allocated` wgpu's own buffers take (its zero-fill source, for one).
     pub internal: u64,
-    /// The largest buffer, by name, and its bytes.
+    /// The largest of the stepper's buffers (wgpu's own left out), by name, and its bytes.
     pub largest: (String, u64),
 }
 
@@ -356,12 +357,15 @@ fn stamp(world: &World) -> Stamp {
 }
 
 /// The buffers the steps change, which a full download brings back.
-const DYNAMIC: [Slot; 10] = [
+const DYNAMIC: [Slot; 13] = [
     Slot::State,
     Slot::Load,
-    Slot::BondState,
+    Slot::BondAxial,
+    Slot::BondShear,
+    Slot::BondBend,
     Slot::BondIntact,
-    Slot::BondOut,
+    Slot::BondForce,
+    Slot::BondTorque,
     Slot::ContactHist,
     Slot::ContactOut,
     Slot::PlaneSprings,
@@ -571,9 +575,9 @@ impl GpuStepper {
     pub fn memory_held(&self) -> Option<MemoryHeld> {
         let _ = self.gpu.device.poll(wgpu::PollType::wait_indefinitely());
         let report = self.gpu.device.generate_allocator_report()?;
-        let largest = report.allocations.iter().max_by_key(|a| a.size);
-        let internal =
-            report.allocations.iter().filter(|a| a.name.starts_with("(wgpu internal)")).map(|a| a.size).sum();
+        let is_internal = |a: &&wgpu::wgt::AllocationReport| a.name.starts_with("(wgpu internal)");
+        let largest = report.allocations.iter().filter(|a| !is_internal(a)).max_by_key(|a| a.size);
+        let internal = report.allocations.iter().filter(is_internal).map(|a| a.size).sum();
         Some(MemoryHeld {
             allocated: report.total_allocated_bytes,
             reserved: report.total_reserved_bytes,
@@ -841,10 +845,12 @@ impl GpuStepper {
         }
         let bond_rows = [
             rows(Slot::BondPairs, nb, 2),
-            rows(Slot::BondRest, nb, 2),
-            rows(Slot::BondState, nb, 14),
+            rows(Slot::BondAxial, nb, 4),
+            rows(Slot::BondShear, nb, 6),
+            rows(Slot::BondBend, nb, 6),
             rows(Slot::BondIntact, nb, 1),
-            rows(Slot::BondOut, nb, 12),
+            rows(Slot::BondForce, nb, 6),
+            rows(Slot::BondTorque, nb, 6),
         ];
         // The bonds' energy bookings are written by the next step before it reads them.
         let (bond_scratch, bond_words) = (b(Slot::BondEnergy), b(Slot::BondEnergy).size() / 4);
@@ -1796,10 +1802,12 @@ fn slot_of(k: usize) -> Slot {
         Kinds,
         Reference,
         BondPairs,
-        BondRest,
-        BondState,
+        BondAxial,
+        BondShear,
+        BondBend,
         BondIntact,
-        BondOut,
+        BondForce,
+        BondTorque,
         Failures,
         BondIncStart,
         BondInc,
@@ -1808,7 +1816,6 @@ fn slot_of(k: usize) -> Slot {
         ContactOut,
         ContactIncStart,
         ContactInc,
-        Planes,
         PlaneSprings,
         MeshTopo,
         MeshGeom,
@@ -1880,9 +1887,9 @@ fn live_len(world: &World, slot: Slot) -> usize {
     match slot {
         Slot::State => 9 * n * f,
         Slot::Load => 6 * n * f,
-        Slot::BondState => 7 * nb * f,
+        Slot::BondAxial => 2 * nb * f,
+        Slot::BondShear | Slot::BondBend | Slot::BondForce | Slot::BondTorque => 3 * nb * f,
         Slot::BondIntact => nb * 4,
-        Slot::BondOut => 6 * nb * f,
         Slot::ContactHist => 4 * nc * f,
         Slot::ContactOut => 6 * nc * f,
         Slot::PlaneSprings => 3 * n * np * f,
@@ -1914,17 +1921,23 @@ fn write_back(world: &mut World, slot: Slot, bytes: &[u8]) {
                 p.torques[i] = vec3(&v, 6 * i + 3);
             }
         }
-        Slot::BondState => {
+        Slot::BondShear => {
             for k in 0..world.bonds.len() {
-                let s = &v[7 * k..7 * k + 7];
-                world.bonds.states.set(
-                    k,
-                    BondState {
-                        shear_force: Vec3::new(s[0], s[1], s[2]),
-                        bend_moment: Vec3::new(s[3], s[4], s[5]),
-                        twist_moment: s[6],
-                    },
-                );
+                let s = BondState { shear_force: vec3(&v, 3 * k), ..world.bonds.states.get(k) };
+                world.bonds.states.set(k, s);
+            }
+        }
+        // The rest lengths beside the twisting moments do not change.
+        Slot::BondAxial => {
+            for k in 0..world.bonds.len() {
+                let s = BondState { twist_moment: v[2 * k + 1], ..world.bonds.states.get(k) };
+                world.bonds.states.set(k, s);
+            }
+        }
+        Slot::BondBend => {
+            for k in 0..world.bonds.len() {
+                let s = BondState { bend_moment: vec3(&v, 3 * k), ..world.bonds.states.get(k) };
+                world.bonds.states.set(k, s);
             }
         }
         Slot::BondIntact => {
@@ -1933,9 +1946,14 @@ fn write_back(world: &mut World, slot: Slot, bytes: &[u8]) {
                 *b = ok != 0;
             }
         }
-        Slot::BondOut => {
+        Slot::BondForce => {
             for (k, o) in world.bonds.outputs.iter_mut().enumerate() {
-                *o = BondOutput { force_on_a: vec3(&v, 6 * k), torque_on_a: vec3(&v, 6 * k + 3) };
+                o.force_on_a = vec3(&v, 3 * k);
+            }
+        }
+        Slot::BondTorque => {
+            for (k, o) in world.bonds.outputs.iter_mut().enumerate() {
+                o.torque_on_a = vec3(&v, 3 * k);
             }
         }
         Slot::ContactHist => {
@@ -2063,7 +2081,14 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize, applied: bo
     let mesh = slots.iter().any(|k| MESH.contains(k)).then(|| mesh_buffers(world));
     let one = |slot: Slot| -> Vec<u8> {
         match slot {
-            Slot::Params => bytemuck::bytes_of(&params).to_vec(),
+            // The parameters, then the tank's planes (Params.planes in common.wgsl).
+            Slot::Params => {
+                let mut bytes = bytemuck::bytes_of(&params).to_vec();
+                bytes.extend(reals(world.planes.iter().flat_map(|pl| {
+                    [pl.point.x, pl.point.y, pl.point.z, pl.normal.x, pl.normal.y, pl.normal.z, pl.friction]
+                })));
+                bytes
+            }
             Slot::Control => bytemuck::bytes_of(&Control::default()).to_vec(),
             Slot::Clock => reals([world.time, 0.0]),
             Slot::State => reals((0..n).flat_map(|i| {
@@ -2087,20 +2112,14 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize, applied: bo
                 }
             }
             Slot::BondPairs => pair(&b.a, &b.b),
-            Slot::BondRest => reals(b.rest_lengths.iter().copied()),
-            Slot::BondState => reals(b.states.iter().flat_map(|s| {
-                [
-                    s.shear_force.x,
-                    s.shear_force.y,
-                    s.shear_force.z,
-                    s.bend_moment.x,
-                    s.bend_moment.y,
-                    s.bend_moment.z,
-                    s.twist_moment,
-                ]
-            })),
+            Slot::BondAxial => {
+                reals(b.rest_lengths.iter().zip(b.states.iter()).flat_map(|(&l, s)| [l, s.twist_moment]))
+            }
+            Slot::BondShear => reals(b.states.iter().flat_map(|s| s.shear_force.to_array())),
+            Slot::BondBend => reals(b.states.iter().flat_map(|s| s.bend_moment.to_array())),
             Slot::BondIntact => words(b.intact.iter().map(|&ok| ok as u32)),
-            Slot::BondOut => outputs(&b.outputs),
+            Slot::BondForce => reals(b.outputs.iter().flat_map(|o| o.force_on_a.to_array())),
+            Slot::BondTorque => reals(b.outputs.iter().flat_map(|o| o.torque_on_a.to_array())),
             Slot::Failures => vec![0u8; failure_capacity * FAILURE_FIELDS * 8],
             Slot::BondIncStart => words(world.bond_incidence.start.iter().copied()),
             Slot::BondInc => words(world.bond_incidence.entries.iter().copied()),
@@ -2111,9 +2130,6 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize, applied: bo
             Slot::ContactOut => outputs(&c.outputs),
             Slot::ContactIncStart => words(incidence_start(&c.incidence.start, n)),
             Slot::ContactInc => words(c.incidence.entries.iter().copied()),
-            Slot::Planes => reals(world.planes.iter().flat_map(|pl| {
-                [pl.point.x, pl.point.y, pl.point.z, pl.normal.x, pl.normal.y, pl.normal.z, pl.friction]
-            })),
             Slot::PlaneSprings => reals(flat(&world.plane_springs)),
             Slot::MeshTopo => mesh.as_ref().map_or_else(Vec::new, |m| m.0.clone()),
             Slot::MeshGeom => mesh.as_ref().map_or_else(Vec::new, |m| reals(m.1.iter().copied())),

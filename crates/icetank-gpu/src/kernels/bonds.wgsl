@@ -29,7 +29,7 @@ fn bonds(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     let pb = position(ib);
     let ra = radius(ia);
     let rb = radius(ib);
-    let rest = bond_rest[k];
+    let rest = bond_axial[2u * k];
     let dt = params.dt;
     let d = pb - pa;
     let dist = length3(d);
@@ -51,12 +51,12 @@ fn bonds(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     let wt = dot3(wrel, n);
     let wbend = wrel - n * wt;
 
-    let s = 7u * k;
-    let shear_before = Vec3(bond_state[s], bond_state[s + 1u], bond_state[s + 2u]);
-    let bend_before = Vec3(bond_state[s + 3u], bond_state[s + 4u], bond_state[s + 5u]);
+    let v3 = 3u * k;
+    let shear_before = Vec3(bond_shear[v3], bond_shear[v3 + 1u], bond_shear[v3 + 2u]);
+    let bend_before = Vec3(bond_bend[v3], bond_bend[v3 + 1u], bond_bend[v3 + 2u]);
     let normal_force = kn * area * (dist - rest);
     let shear_force = project_keep_length(shear_before, n) + vs * (ks * area * dt);
-    let twist_moment = bond_state[s + 6u] + ks * polar * wt * dt;
+    let twist_moment = bond_axial[2u * k + 1u] + ks * polar * wt * dt;
     let bend_moment = project_keep_length(bend_before, n) + wbend * (kn * bend_inertia * dt);
 
     let sigma = normal_force * per_area + length3(bend_moment) * bend_factor;
@@ -114,17 +114,17 @@ fn bonds(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     let shear_total = shear_force + damp_s;
     let force_on_a = n * (normal_force + damp_n) + shear_total;
     let torque_on_a = cross3(centre - pa, shear_total) + n * (twist_moment + damp_t) + bend_moment + damp_b;
-    bond_state[s] = shear_force.x;
-    bond_state[s + 1u] = shear_force.y;
-    bond_state[s + 2u] = shear_force.z;
-    bond_state[s + 3u] = bend_moment.x;
-    bond_state[s + 4u] = bend_moment.y;
-    bond_state[s + 5u] = bend_moment.z;
-    bond_state[s + 6u] = twist_moment;
-    bond_out[6u * k] = force_on_a.x;
-    bond_out[6u * k + 1u] = force_on_a.y;
-    bond_out[6u * k + 2u] = force_on_a.z;
-    bond_out[6u * k + 3u] = torque_on_a.x;
-    bond_out[6u * k + 4u] = torque_on_a.y;
-    bond_out[6u * k + 5u] = torque_on_a.z;
+    bond_shear[v3] = shear_force.x;
+    bond_shear[v3 + 1u] = shear_force.y;
+    bond_shear[v3 + 2u] = shear_force.z;
+    bond_bend[v3] = bend_moment.x;
+    bond_bend[v3 + 1u] = bend_moment.y;
+    bond_bend[v3 + 2u] = bend_moment.z;
+    bond_axial[2u * k + 1u] = twist_moment;
+    bond_force[v3] = force_on_a.x;
+    bond_force[v3 + 1u] = force_on_a.y;
+    bond_force[v3 + 2u] = force_on_a.z;
+    bond_torque[v3] = torque_on_a.x;
+    bond_torque[v3 + 1u] = torque_on_a.y;
+    bond_torque[v3 + 2u] = torque_on_a.z;
 }

@@ -61,6 +61,10 @@ struct Params {
     // 1 when some element carries an applied load (the applied buffer holds them), 0 when
     // none does (the buffer is empty).
     has_applied: Real,
+    // The tank's planes, constant like the rest: point (3), normal (3) and friction (1) of
+    // each of n_planes. They share the parameters' buffer because a device may bind as few
+    // as 32 storage buffers to a kernel (lavapipe does), and the step uses them all.
+    planes: array<Real>,
 };
 
 // What the step that halts with HALT_EVENT holds for the host (bits of Control.pending).
@@ -115,30 +119,36 @@ fn effective_mass(ma: Real, mb: Real) -> Real {
 @group(0) @binding(7) var<storage, read_write> kinds: array<u32>;
 @group(0) @binding(8) var<storage, read_write> reference: array<Real>;
 @group(0) @binding(9) var<storage, read_write> bond_pairs: array<u32>;
-@group(0) @binding(10) var<storage, read_write> bond_rest: array<Real>;
-@group(0) @binding(11) var<storage, read_write> bond_state: array<Real>;
-@group(0) @binding(12) var<storage, read_write> bond_intact: array<u32>;
-@group(0) @binding(13) var<storage, read_write> bond_out: array<Real>;
-@group(0) @binding(14) var<storage, read_write> failures: array<Real>;
-@group(0) @binding(15) var<storage, read_write> bond_inc_start: array<u32>;
-@group(0) @binding(16) var<storage, read_write> bond_inc: array<u32>;
-@group(0) @binding(17) var<storage, read_write> contact_pairs: array<u32>;
-@group(0) @binding(18) var<storage, read_write> contact_hist: array<Real>;
-@group(0) @binding(19) var<storage, read_write> contact_out: array<Real>;
-@group(0) @binding(20) var<storage, read_write> contact_inc_start: array<u32>;
-@group(0) @binding(21) var<storage, read_write> contact_inc: array<u32>;
-@group(0) @binding(22) var<storage, read_write> planes: array<Real>;
-@group(0) @binding(23) var<storage, read_write> plane_springs: array<Real>;
+// The bonds (SPEC §2.3), three floats a bond at most in each buffer, so that a device that
+// binds as little as 128 MiB of a buffer (lavapipe; many integrated GPUs) holds a million
+// elements: along the axis the rest length L_0 and the twisting moment M_t (2 per bond); the
+// shear force F_s and the bending moment M_b (3 each); and for the gather, the bond's force and
+// torque on A (3 each).
+@group(0) @binding(10) var<storage, read_write> bond_axial: array<Real>;
+@group(0) @binding(11) var<storage, read_write> bond_shear: array<Real>;
+@group(0) @binding(12) var<storage, read_write> bond_bend: array<Real>;
+@group(0) @binding(13) var<storage, read_write> bond_intact: array<u32>;
+@group(0) @binding(14) var<storage, read_write> bond_force: array<Real>;
+@group(0) @binding(15) var<storage, read_write> bond_torque: array<Real>;
+@group(0) @binding(16) var<storage, read_write> failures: array<Real>;
+@group(0) @binding(17) var<storage, read_write> bond_inc_start: array<u32>;
+@group(0) @binding(18) var<storage, read_write> bond_inc: array<u32>;
+@group(0) @binding(19) var<storage, read_write> contact_pairs: array<u32>;
+@group(0) @binding(20) var<storage, read_write> contact_hist: array<Real>;
+@group(0) @binding(21) var<storage, read_write> contact_out: array<Real>;
+@group(0) @binding(22) var<storage, read_write> contact_inc_start: array<u32>;
+@group(0) @binding(23) var<storage, read_write> contact_inc: array<u32>;
+@group(0) @binding(24) var<storage, read_write> plane_springs: array<Real>;
 // Structures (mesh.wgsl lays them out).
-@group(0) @binding(24) var<storage, read_write> mesh_topo: array<u32>;
-@group(0) @binding(25) var<storage, read_write> mesh_geom: array<Real>;
-@group(0) @binding(26) var<storage, read_write> mesh_dyn: array<Real>;
-@group(0) @binding(27) var<storage, read_write> mesh_motion: array<Real>;
+@group(0) @binding(25) var<storage, read_write> mesh_topo: array<u32>;
+@group(0) @binding(26) var<storage, read_write> mesh_geom: array<Real>;
+@group(0) @binding(27) var<storage, read_write> mesh_dyn: array<Real>;
+@group(0) @binding(28) var<storage, read_write> mesh_motion: array<Real>;
 // The energy budget (energy.wgsl): what each contact and bond took over the step, and the
 // ledger with its partial sums.
-@group(0) @binding(28) var<storage, read_write> contact_energy: array<Real>;
-@group(0) @binding(29) var<storage, read_write> bond_energy: array<Real>;
-@group(0) @binding(30) var<storage, read_write> ledger: array<Real>;
+@group(0) @binding(29) var<storage, read_write> contact_energy: array<Real>;
+@group(0) @binding(30) var<storage, read_write> bond_energy: array<Real>;
+@group(0) @binding(31) var<storage, read_write> ledger: array<Real>;
 
 // What one element books over a step, in the fields of icetank_core::energy::EnergyLedger, J.
 struct Booking {
@@ -234,8 +244,9 @@ fn book(share: Booking, lane: u32, wid: vec3<u32>, groups: vec3<u32>, stop: bool
 }
 
 fn zero_bond_output(k: u32) {
-    for (var c = 0u; c < 6u; c++) {
-        bond_out[6u * k + c] = 0.0lf;
+    for (var c = 0u; c < 3u; c++) {
+        bond_force[3u * k + c] = 0.0lf;
+        bond_torque[3u * k + c] = 0.0lf;
     }
 }
 

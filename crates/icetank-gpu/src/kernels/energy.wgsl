@@ -64,18 +64,18 @@ fn bond_held(k: u32) -> Real {
     let ib = bond_pairs[2u * k + 1u];
     let ra = radius(ia);
     let rb = radius(ib);
-    let rest = bond_rest[k];
+    let rest = bond_axial[2u * k];
     let rbar = params.bond_radius_multiplier * min(ra, rb);
     let r2 = rbar * rbar;
     let area = PI * r2;
     let bend_inertia = 0.25lf * PI * r2 * r2;
     let kn = params.bond_modulus / rest;
-    let s = 7u * k;
-    let shear = Vec3(bond_state[s], bond_state[s + 1u], bond_state[s + 2u]);
-    let bend = Vec3(bond_state[s + 3u], bond_state[s + 4u], bond_state[s + 5u]);
+    let v3 = 3u * k;
+    let shear = Vec3(bond_shear[v3], bond_shear[v3 + 1u], bond_shear[v3 + 2u]);
+    let bend = Vec3(bond_bend[v3], bond_bend[v3 + 1u], bond_bend[v3 + 2u]);
     let normal_force = kn * area * (length3(position(ib) - position(ia)) - rest);
     let ks = kn * params.bond_shear_over_normal;
-    return bond_stored_energy(normal_force, shear, bond_state[s + 6u], bend, kn, ks, area, 2.0lf * bend_inertia, bend_inertia);
+    return bond_stored_energy(normal_force, shear, bond_axial[2u * k + 1u], bend, kn, ks, area, 2.0lf * bend_inertia, bend_inertia);
 }
 
 // The elastic energy sphere–sphere contact k holds (World::contact_energy): none when the
@@ -118,8 +118,8 @@ fn held_by(i: u32) -> Booking {
     var elastic = 0.0lf;
     let np = count(params.n_planes);
     for (var p = 0u; p < np; p++) {
-        let point = Vec3(planes[7u * p], planes[7u * p + 1u], planes[7u * p + 2u]);
-        let normal = Vec3(planes[7u * p + 3u], planes[7u * p + 4u], planes[7u * p + 5u]);
+        let point = Vec3(params.planes[7u * p], params.planes[7u * p + 1u], params.planes[7u * p + 2u]);
+        let normal = Vec3(params.planes[7u * p + 3u], params.planes[7u * p + 4u], params.planes[7u * p + 5u]);
         let dist = dot3(x - point, normal);
         if dist < r {
             let s = 3u * (i * np + p);

@@ -25,8 +25,8 @@ fn bond_entries(i: u32) -> Sum {
     for (var e = bond_inc_start[i]; e < bond_inc_start[i + 1u]; e++) {
         let entry = bond_inc[e];
         let k = entry >> 1u;
-        let fk = Vec3(bond_out[6u * k], bond_out[6u * k + 1u], bond_out[6u * k + 2u]);
-        let mk = Vec3(bond_out[6u * k + 3u], bond_out[6u * k + 4u], bond_out[6u * k + 5u]);
+        let fk = Vec3(bond_force[3u * k], bond_force[3u * k + 1u], bond_force[3u * k + 2u]);
+        let mk = Vec3(bond_torque[3u * k], bond_torque[3u * k + 1u], bond_torque[3u * k + 2u]);
         if (entry & 1u) == 0u {
             f = f + fk;
             t = t + mk;
@@ -146,8 +146,8 @@ fn gather_element(i: u32) -> Booking {
 
     let np = count(params.n_planes);
     for (var p = 0u; p < np; p++) {
-        let point = Vec3(planes[7u * p], planes[7u * p + 1u], planes[7u * p + 2u]);
-        let normal = Vec3(planes[7u * p + 3u], planes[7u * p + 4u], planes[7u * p + 5u]);
+        let point = Vec3(params.planes[7u * p], params.planes[7u * p + 1u], params.planes[7u * p + 2u]);
+        let normal = Vec3(params.planes[7u * p + 3u], params.planes[7u * p + 4u], params.planes[7u * p + 5u]);
         let s = 3u * (i * np + p);
         let dist = dot3(x - point, normal);
         if dist >= r {
@@ -162,7 +162,7 @@ fn gather_element(i: u32) -> Booking {
             kn,
             params.contact_poisson,
             params.contact_damping_ratio,
-            planes[7u * p + 6u],
+            params.planes[7u * p + 6u],
             1.7976931348623157e308lf,
             r - dist,
             normal,

@@ -411,7 +411,10 @@ fn the_standard_problem_agrees_with_the_cpu_after_two_thousand_steps() {
     let own = held.allocated - held.internal;
     eprintln!("device memory: {own} bytes allocated after 2,000 steps, {} planned", plan.total);
     assert!(own <= plan.total && own as f64 >= 0.9 * plan.total as f64, "{own} bytes held, {} planned", plan.total);
-    assert_eq!(held.largest.0, plan.largest.0, "the largest buffer as planned");
+    // The bonds' buffers of three floats a bond are the largest, four of one size: which of
+    // them the allocator names depends on its padding.
+    let bonds = ["BondShear", "BondBend", "BondForce", "BondTorque"];
+    assert!(bonds.contains(&plan.largest.0.as_str()) && bonds.contains(&held.largest.0.as_str()), "{held:?}, {plan:?}");
     assert!(held.largest.1.abs_diff(plan.largest.1) <= 256, "to the allocator's alignment: {held:?}, {plan:?}");
     let moved = on_cpu
         .particles
@@ -430,6 +433,44 @@ fn the_standard_problem_agrees_with_the_cpu_after_two_thousand_steps() {
     assert!(moved <= 1e-9, "positions differ by {moved:.3e} m");
     assert!((la - lb).length() <= 1e-6 * la.length(), "load {la} vs {lb}");
     assert!((a[0].force - b[0].force).length() <= 1e-6 * a[0].force.length());
+}
+
+/// Past 65,535 workgroups a dispatch lays its workgroups out in rows (`groups` in device.rs,
+/// `item` in scalar.wgsl): the bond pass does from 4,194,304 bonds, as the Wass bow's `paper`
+/// preset at h = 0.03 m (809,576 elements) has. The standard problem of 820,000 elements has
+/// more bonds than that; after 20 steps its forces agree with the CPU's to rounding, which a
+/// bond missed or counted twice would not. Ignored in the suite (minutes on lavapipe, a
+/// few GB of host memory): `bench/gpu-check.sh run` runs it on a GPU, or
+/// `cargo test --release -p icetank-gpu -- --ignored rows`.
+#[test]
+#[ignore = "paper scale: minutes on lavapipe; bench/gpu-check.sh runs it"]
+fn at_paper_scale_the_bond_pass_in_rows_of_workgroups_agrees_with_the_cpu() {
+    let Some(mut gpu) = harness::gpu() else { return };
+    let (nx, ny) = icetank_core::bench::cells_for(820_000);
+    let (mut on_cpu, mut on_gpu) =
+        (icetank_core::bench::standard_problem(nx, ny), icetank_core::bench::standard_problem(nx, ny));
+    let rows_from = 65_535 * 64;
+    assert!(on_cpu.bonds.len() > rows_from, "{} bonds: the bond pass takes one row", on_cpu.bonds.len());
+    let (mut a, mut b) = ([LoadSums::default()], [LoadSums::default()]);
+    CpuStepper.advance(&mut on_cpu, 20, &mut a).unwrap();
+    gpu.advance(&mut on_gpu, 20, &mut b).unwrap();
+    let largest = |x: &[Vec3]| x.iter().map(|f| f.length()).fold(0.0, f64::max);
+    let (force, torque) = (largest(&on_cpu.particles.forces), largest(&on_cpu.particles.torques));
+    let differ = |x: &[Vec3], y: &[Vec3]| x.iter().zip(y).map(|(p, q)| p.distance(*q)).fold(0.0, f64::max);
+    let forces = differ(&on_cpu.particles.forces, &on_gpu.particles.forces);
+    let torques = differ(&on_cpu.particles.torques, &on_gpu.particles.torques);
+    let moved = differ(&on_cpu.particles.positions, &on_gpu.particles.positions);
+    eprintln!(
+        "{} elements, {} bonds: forces within {forces:.3e} of {force:.3e} N, torques within {torques:.3e} of \
+         {torque:.3e} N m, positions within {moved:.3e} m",
+        on_cpu.particles.len(),
+        on_cpu.bonds.len()
+    );
+    assert!(force > 0.0 && torque > 0.0, "the bonds carry the sheet's weight");
+    assert!(forces <= 1e-9 * force, "forces differ by {forces:.3e} N");
+    assert!(torques <= 1e-9 * torque, "torques differ by {torques:.3e} N m");
+    assert!(moved <= 1e-12, "positions differ by {moved:.3e} m");
+    assert_eq!(on_cpu.broken, on_gpu.broken);
 }
 
 /// The run loop's stepper keeps the state on the device between advances (`set_lazy`): the
