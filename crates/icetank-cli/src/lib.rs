@@ -575,19 +575,36 @@ fn too_large(info: &GpuInfo, elements: usize) -> Option<String> {
 }
 
 /// Seconds per step of `w` on `stepper`, the median of five timed batches after a warm-up.
+/// At least 90 steps run, minutes at paper scale on a software GPU: a spinner on the terminal
+/// says so meanwhile (nothing when stderr is not a terminal).
 pub(crate) fn steady_step_time(mut w: icetank_core::World, stepper: &mut dyn Stepper) -> CliResult<f64> {
     let fail = |e: icetank_core::stepper::StepperError| Failure::Run(format!("the first steps already fail: {e}"));
+    let spinner = ProgressBar::new_spinner().with_message(format!(
+        "timing the step of {} elements on {} for the run-time estimate",
+        w.particles.len(),
+        stepper.device()
+    ));
+    spinner.enable_steady_tick(std::time::Duration::from_millis(200));
+    let per_step = median_step_time(&mut w, stepper).map_err(fail);
+    spinner.finish_and_clear();
+    per_step
+}
+
+fn median_step_time(
+    w: &mut icetank_core::World,
+    stepper: &mut dyn Stepper,
+) -> Result<f64, icetank_core::stepper::StepperError> {
     w.prepare();
     let mut loads = vec![icetank_core::stepper::LoadSums::default(); w.structures.len()];
-    stepper.advance(&mut w, 30, &mut loads).map_err(fail)?;
+    stepper.advance(w, 30, &mut loads)?;
     let t = std::time::Instant::now();
-    stepper.advance(&mut w, 10, &mut loads).map_err(fail)?;
+    stepper.advance(w, 10, &mut loads)?;
     let first = t.elapsed().as_secs_f64() / 10.0;
     let batch = ((0.2 / first.max(1e-9)).ceil() as u64).clamp(10, 100_000);
     let mut times = Vec::new();
     for _ in 0..5 {
         let t = std::time::Instant::now();
-        stepper.advance(&mut w, batch, &mut loads).map_err(fail)?;
+        stepper.advance(w, batch, &mut loads)?;
         times.push(t.elapsed().as_secs_f64() / batch as f64);
     }
     times.sort_by(f64::total_cmp);
@@ -608,7 +625,9 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
             let a = &g.adapter;
             v["gpu"] = serde_json::json!({"adapter": a.name, "backend": a.backend, "device_type": a.device_type,
                 "driver": a.driver, "device_memory_bytes": g.plan.total, "largest_buffer": g.plan.largest.0,
-                "largest_buffer_bytes": g.plan.largest.1, "binding_limit_bytes": g.binding_limit});
+                "largest_buffer_bytes": g.plan.largest.1, "binding_limit_bytes": g.binding_limit,
+                "buffers": g.plan.buffers.iter().map(|(name, bytes)| serde_json::json!({"name": name, "bytes": bytes}))
+                    .collect::<Vec<_>>()});
         }
         v["case"] = serde_json::json!(lc.case.name);
         v["preset"] = serde_json::json!(lc.preset);
@@ -863,7 +882,11 @@ mod tests {
             driver: "test".into(),
             lacks: Vec::new(),
         };
-        let plan = icetank_gpu::MemoryPlan { total: 900_000_000, largest: ("BondBend".into(), 300_000_000) };
+        let plan = icetank_gpu::MemoryPlan {
+            total: 900_000_000,
+            largest: ("BondBend".into(), 300_000_000),
+            buffers: vec![("BondBend".into(), 300_000_000), ("Positions".into(), 600_000_000)],
+        };
         let info = GpuInfo { adapter, plan, binding_limit: 134_217_728 };
         let why = too_large(&info, 1_000_000).expect("a 300 MB buffer does not bind in 134 MB");
         assert!(why.contains("BondBend buffer takes 300 MB") && why.contains("at most 134 MB"), "{why}");

@@ -938,6 +938,13 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
         ["BondShear", "BondBend", "BondForce", "BondTorque", "PlaneSprings"].contains(&largest),
         "the bonds' buffers or the planes' springs are the largest, not {largest}"
     );
+    // Every buffer by name: they add up to the total, and the largest is the one named.
+    let buffers = v["gpu"]["buffers"].as_array().expect("gpu.buffers");
+    let each: Vec<(&str, u64)> =
+        buffers.iter().map(|b| (b["name"].as_str().unwrap(), b["bytes"].as_u64().unwrap())).collect();
+    assert_eq!(each.iter().map(|b| b.1).sum::<u64>(), bytes("device_memory_bytes"), "{each:?}");
+    assert_eq!(each.iter().map(|b| b.1).max(), Some(bytes("largest_buffer_bytes")), "{each:?}");
+    assert!(each.iter().any(|&(name, b)| name == largest && b == bytes("largest_buffer_bytes")), "{each:?}");
 
     // Profiled, which changes no bit: the killed run below is not, and gives the same bytes.
     let straight = tmp("gpu-straight");

@@ -332,6 +332,9 @@ pub struct MemoryPlan {
     /// The largest buffer, by name, and its bytes: the one that must fit the device's
     /// binding limit ([`GpuStepper::binding_limit`]).
     pub largest: (String, u64),
+    /// Every buffer, by name, and its bytes, in the stepper's order of slots, then the
+    /// scratch of the list builder and of the candidate finder.
+    pub buffers: Vec<(String, u64)>,
 }
 
 /// The device memory a stepper holds, as the device's allocator reports it
@@ -567,7 +570,7 @@ impl GpuStepper {
         }
         let total = buffers.iter().map(|b| b.1).sum();
         let largest = buffers.iter().max_by_key(|b| b.1).cloned().unwrap_or_default();
-        MemoryPlan { total, largest }
+        MemoryPlan { total, largest, buffers }
     }
 
     /// The device memory the stepper's buffers take now, as the device's allocator reports it
