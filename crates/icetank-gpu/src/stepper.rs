@@ -170,8 +170,8 @@ enum Pass {
     Kick,
     EndOfStep,
     Mesh,
-    MeshApply,
     MeshLoad,
+    KickStructures,
     CrushWatch,
     LedgerTotal,
     SetReference,
@@ -192,8 +192,8 @@ const PASSES: [(Pass, &str, &str); 19] = [
     (Pass::Kick, "integrate", "kick"),
     (Pass::EndOfStep, "integrate", "end_of_step"),
     (Pass::Mesh, "mesh", "mesh"),
-    (Pass::MeshApply, "mesh", "mesh_apply"),
     (Pass::MeshLoad, "mesh", "mesh_load"),
+    (Pass::KickStructures, "mesh", "kick_structures"),
     (Pass::CrushWatch, "crush", "crush_watch"),
     (Pass::LedgerTotal, "energy", "ledger_total"),
     (Pass::SetReference, "neighbours", "set_reference"),
@@ -1232,9 +1232,9 @@ impl GpuStepper {
             Pass::Bonds,
             Pass::Gather,
             Pass::Mesh,
-            Pass::MeshApply,
             Pass::MeshLoad,
             Pass::Kick,
+            Pass::KickStructures,
             Pass::CrushWatch,
             Pass::LedgerTotal,
             Pass::EndOfStep,
@@ -1265,7 +1265,6 @@ impl GpuStepper {
             Pass::KickDrift
             | Pass::Watch
             | Pass::Gather
-            | Pass::Kick
             | Pass::CrushWatch
             | Pass::CrushFlag
             | Pass::SetReference
@@ -1274,7 +1273,9 @@ impl GpuStepper {
             Pass::Contacts => z.contacts,
             Pass::Bonds => z.bonds,
             Pass::Mesh => z.candidates,
-            Pass::MeshApply => z.particles * with_mesh as u32,
+            // The closing half kick, with the structures' loads where the world has structures.
+            Pass::Kick => z.particles * !with_mesh as u32,
+            Pass::KickStructures => z.particles * with_mesh as u32,
             Pass::MeshLoad => z.structures,
             Pass::EndOfStep | Pass::LedgerTotal | Pass::HeldTotal | Pass::SummaryTotal | Pass::CrushAway => 1,
         }

@@ -283,6 +283,12 @@ fn store_load(i: u32, f: Vec3, t: Vec3) {
     load[6u * i + 5u] = t.z;
 }
 
+// The half kick of free element i under force f and torque t (World::kick).
+fn kick_element(i: u32, f: Vec3, t: Vec3) {
+    let half = 0.5lf * params.dt;
+    store_motion(i, velocity(i) + f * (half / mass(i)), spin(i) + t * (half / inertia(i)));
+}
+
 fn store_motion(i: u32, v: Vec3, w: Vec3) {
     let s = 9u * i;
     state[s + 3u] = v.x;

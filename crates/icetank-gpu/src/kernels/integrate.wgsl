@@ -29,14 +29,15 @@ fn kick_drift(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     store_motion(i, v, w);
 }
 
+// The closing half kick of a world without structures (mesh.wgsl `kick_structures` in one
+// with them).
 @compute @workgroup_size(64)
 fn kick(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let i = item(gid, groups);
     if halted() || i >= count(params.n_particles) || kinds[i] != FREE {
         return;
     }
-    let half = 0.5lf * params.dt;
-    store_motion(i, velocity(i) + force(i) * (half / mass(i)), spin(i) + torque(i) * (half / inertia(i)));
+    kick_element(i, force(i), torque(i));
 }
 
 // One invocation: the step is over. A bond that failed in it, or an element crushed away,

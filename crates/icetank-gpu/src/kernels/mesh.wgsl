@@ -4,8 +4,9 @@
 // distance (a face always, an edge or vertex when every triangle sharing it reports it), and
 // the counted features give one contact: normal Σ δ_k n_k / |Σ δ_k n_k|, overlap |Σ δ_k n_k|,
 // point Σ δ_k q_k / Σ δ_k (icetank_core::structures::contact_sphere_mesh). The contact law is
-// the one of walls, k_n = π E_p R. Then each element adds what its structures put on it, in
-// structure order, and one workgroup per structure sums the structure load in a fixed tree.
+// the one of walls, k_n = π E_p R. One workgroup per structure sums the structure load in a
+// fixed tree; then each element adds what its structures put on it, in structure order, and
+// takes the step's closing half kick.
 //
 // Layout: mesh_layout.wgsl (HEADER and its fields, OUTPUT per candidate); the closest point:
 // geometry.wgsl.
@@ -231,10 +232,13 @@ fn mesh(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
 }
 
-// Each element adds what every structure puts on it, in structure order, and a free element
-// books the structures' work and what the contacts took.
+// The closing half kick of a world with structures (integrate.wgsl `kick` in one without):
+// each element first adds what every structure puts on it, in structure order, and a free
+// element books the structures' work and what the contacts took; then a free element is
+// kicked with its whole load. One pass where the load was applied in one and the kick read it
+// back in the next, with the same arithmetic.
 @compute @workgroup_size(64)
-fn mesh_apply(
+fn kick_structures(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(local_invocation_id) lid: vec3<u32>,
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -244,13 +248,23 @@ fn mesh_apply(
     let stop = halted();
     var share = NO_BOOKING;
     if !stop && i < count(params.n_particles) {
-        share = apply_structures(i);
+        let applied = apply_structures(i);
+        share = applied.share;
+        if kinds[i] == FREE {
+            kick_element(i, applied.force, applied.torque);
+        }
     }
     book(share, lid.x, wid, groups, stop, true);
 }
 
-// What the structures put on element i, added to its load; returns its booking.
-fn apply_structures(i: u32) -> Booking {
+struct Applied {
+    share: Booking,
+    force: Vec3,
+    torque: Vec3,
+};
+
+// What the structures put on element i, added to its load: its booking and its whole load.
+fn apply_structures(i: u32) -> Applied {
     var share = NO_BOOKING;
     var f = force(i);
     var t = torque(i);
@@ -276,7 +290,7 @@ fn apply_structures(i: u32) -> Booking {
     if touched {
         store_load(i, f, t);
     }
-    return share;
+    return Applied(share, f, t);
 }
 
 // The structure load −Σ F, Σ M and the contact count over the candidates in contact: each
