@@ -103,11 +103,20 @@ struct Control {
     step: u32,
     failures: u32,
     first: u32,
+    /// The Verlet-list trigger of kick_drift (HALT_REBUILD or HALT_SUSPECT): the batch's
+    /// end_of_step makes it `halt`, unless the batch ended after a step's opening.
+    moved: u32,
 }
 
 impl Control {
-    /// Bytes of what the batch writes (halt, pending, step, failures): all a batch reads back.
-    const OUTCOME: usize = 16;
+    /// Bytes of what a batch reads back: all of it (`first` is the host's).
+    const OUTCOME: usize = std::mem::size_of::<Control>();
+
+    /// Why the recording stopped: `halt`, or the trigger of a batch that ended after a step's
+    /// opening.
+    fn stopped_by(&self) -> u32 {
+        if self.halt != 0 { self.halt } else { self.moved }
+    }
 }
 
 /// Every buffer of the step, in binding order (common.wgsl).
@@ -163,7 +172,6 @@ pub(crate) const MESH_OUTPUT: usize = 17;
 #[derive(Clone, Copy, Debug)]
 enum Pass {
     KickDrift,
-    Watch,
     Contacts,
     Bonds,
     Gather,
@@ -172,8 +180,6 @@ enum Pass {
     Mesh,
     MeshLoad,
     KickStructures,
-    CrushWatch,
-    LedgerTotal,
     SetReference,
     Held,
     HeldTotal,
@@ -183,19 +189,16 @@ enum Pass {
     CrushAway,
 }
 
-const PASSES: [(Pass, &str, &str); 19] = [
+const PASSES: [(Pass, &str, &str); 16] = [
     (Pass::KickDrift, "integrate", "kick_drift"),
-    (Pass::Watch, "neighbours", "watch"),
     (Pass::Contacts, "contacts", "contacts"),
     (Pass::Bonds, "bonds", "bonds"),
     (Pass::Gather, "gather", "gather"),
     (Pass::Kick, "integrate", "kick"),
-    (Pass::EndOfStep, "integrate", "end_of_step"),
+    (Pass::EndOfStep, "energy", "end_of_step"),
     (Pass::Mesh, "mesh", "mesh"),
     (Pass::MeshLoad, "mesh", "mesh_load"),
     (Pass::KickStructures, "mesh", "kick_structures"),
-    (Pass::CrushWatch, "crush", "crush_watch"),
-    (Pass::LedgerTotal, "energy", "ledger_total"),
     (Pass::SetReference, "neighbours", "set_reference"),
     (Pass::Held, "energy", "held"),
     (Pass::HeldTotal, "energy", "held_total"),
@@ -1193,8 +1196,8 @@ impl GpuStepper {
             })
             .collect();
         *self.sums_sent.borrow_mut() = loads.iter().map(|l| l[..7].try_into().expect("7 sums")).collect();
-        let [halt, pending, step, failures]: [u32; 4] = bytemuck::pod_read_unaligned(&got[0]);
-        Ok((Control { halt, pending, step, failures, ..control }, loads))
+        let outcome: Control = bytemuck::pod_read_unaligned(&got[0]);
+        Ok((Control { halt: outcome.stopped_by(), ..outcome }, loads))
     }
 
     /// Writes into mesh_motion what the device does not hold yet: each structure's sums, and
@@ -1235,11 +1238,9 @@ impl GpuStepper {
             Pass::MeshLoad,
             Pass::Kick,
             Pass::KickStructures,
-            Pass::CrushWatch,
-            Pass::LedgerTotal,
             Pass::EndOfStep,
         ];
-        let opening = [Pass::KickDrift, Pass::Watch];
+        let opening = [Pass::KickDrift];
         let mut passes = Vec::new();
         if self.reference_due.get() {
             passes.push(Pass::SetReference);
@@ -1262,14 +1263,9 @@ impl GpuStepper {
         let z = self.sizes;
         let with_mesh = z.structures > 0;
         match p {
-            Pass::KickDrift
-            | Pass::Watch
-            | Pass::Gather
-            | Pass::CrushWatch
-            | Pass::CrushFlag
-            | Pass::SetReference
-            | Pass::Held
-            | Pass::Summarise => z.particles,
+            Pass::KickDrift | Pass::Gather | Pass::CrushFlag | Pass::SetReference | Pass::Held | Pass::Summarise => {
+                z.particles
+            }
             Pass::Contacts => z.contacts,
             Pass::Bonds => z.bonds,
             Pass::Mesh => z.candidates,
@@ -1277,7 +1273,7 @@ impl GpuStepper {
             Pass::Kick => z.particles * !with_mesh as u32,
             Pass::KickStructures => z.particles * with_mesh as u32,
             Pass::MeshLoad => z.structures,
-            Pass::EndOfStep | Pass::LedgerTotal | Pass::HeldTotal | Pass::SummaryTotal | Pass::CrushAway => 1,
+            Pass::EndOfStep | Pass::HeldTotal | Pass::SummaryTotal | Pass::CrushAway => 1,
         }
     }
 
@@ -1289,9 +1285,7 @@ impl GpuStepper {
         }
         pass.set_pipeline(&self.pipelines[p as usize]);
         match p {
-            Pass::EndOfStep | Pass::LedgerTotal | Pass::HeldTotal | Pass::SummaryTotal => {
-                pass.dispatch_workgroups(1, 1, 1)
-            }
+            Pass::EndOfStep | Pass::HeldTotal | Pass::SummaryTotal => pass.dispatch_workgroups(1, 1, 1),
             Pass::MeshLoad => pass.dispatch_workgroups(items, 1, 1),
             _ => {
                 let (x, y) = groups(items as u64, WORKGROUP as u64);
@@ -1362,9 +1356,9 @@ impl GpuStepper {
             }
             queue.submit([encoder.finish()]);
             let got = self.read_ranges(&[(&self.buffers[Slot::Control as usize], 0, Control::OUTCOME)])?;
-            let [halt, _, _, records]: [u32; 4] = bytemuck::pod_read_unaligned(&got[0]);
-            if halt != HALT_LOG_FULL {
-                break records;
+            let outcome: Control = bytemuck::pod_read_unaligned(&got[0]);
+            if outcome.halt != HALT_LOG_FULL {
+                break outcome.failures;
             }
             // Nothing changed: the log doubles (its records need not be kept) and the
             // crushing runs again.

@@ -79,6 +79,9 @@ struct Control {
     // The ring slot of mesh_motion that holds the batch's first step (its step number modulo
     // MOTION_RING, which the host sets in every kernel's source).
     first: u32,
+    // HALT_REBUILD or HALT_SUSPECT from the Verlet-list trigger in kick_drift: a halt for the
+    // kernels after it (integrate.wgsl).
+    moved: atomic<u32>,
 };
 
 fn count(x: Real) -> u32 {
@@ -251,7 +254,7 @@ fn zero_bond_output(k: u32) {
 }
 
 fn halted() -> bool {
-    return atomicLoad(&ctl.halt) != 0u;
+    return atomicLoad(&ctl.halt) != 0u || atomicLoad(&ctl.moved) != 0u;
 }
 
 fn position(i: u32) -> Vec3 {
@@ -436,3 +439,43 @@ fn bond_stored_energy(
         + 0.5lf * dot3(bend_moment, bend_moment) / (kn * bend_inertia);
 }
 
+// Crushing (crush.wgsl, World::crush_away): an element crushed to half its radius, summed
+// over its contacts with elements (each its share r_i / (r_i + r_j) of the pair's crushed
+// depth) and with structures, is due to leave the ice. The closing half kick asks each free
+// element after its kick, and sets PENDING_CRUSH: the step then ends with an event.
+const CRUSHED_AWAY_DEPTH: Real = 0.5lf;
+
+// Element i's crushed depth, summed over its contacts with elements and with structures.
+fn crushed_depth(i: u32) -> Real {
+    let ri = radius(i);
+    var depth = 0.0lf;
+    for (var e = contact_inc_start[i]; e < contact_inc_start[i + 1u]; e++) {
+        let k = contact_inc[e] >> 1u;
+        let crushed = contact_hist[4u * k + 3u];
+        if crushed > 0.0lf {
+            let j = select(contact_pairs[2u * k], contact_pairs[2u * k + 1u], contact_pairs[2u * k] == i);
+            depth = depth + crushed * ri / (ri + radius(j));
+        }
+    }
+    for (var s = 0u; s < structures(); s++) {
+        let k = candidate_of(s, i);
+        if k != NONE {
+            depth = depth + max(mesh_dyn[header(s, H_HISTORY) + 4u * k + 3u], 0.0lf);
+        }
+    }
+    return depth;
+}
+
+fn crushing_due(i: u32) -> bool {
+    return params.has_crushing != 0.0lf && i < count(params.n_particles) && kinds[i] == FREE
+        && crushed_depth(i) >= CRUSHED_AWAY_DEPTH * radius(i);
+}
+
+// The closing half kick of free element i under its whole load, and whether it is due to be
+// crushed away.
+fn close_step(i: u32, f: Vec3, t: Vec3) {
+    kick_element(i, f, t);
+    if crushing_due(i) {
+        atomicOr(&ctl.pending, PENDING_CRUSH);
+    }
+}

@@ -3,8 +3,8 @@
 // pair's crushed depth) and with structures, leaves the ice. After energy.wgsl, whose energies
 // held it books.
 //
-// crush_watch runs in every step and only says that an element is due: the step ends with an
-// event. The host first adds the bonds that failed in that step to the contact list, as
+// In every step the closing half kick (integrate.wgsl `kick`, mesh.wgsl `kick_structures`)
+// says whether an element is due (`crushing_due` in common.wgsl): the step ends with an event. The host first adds the bonds that failed in that step to the contact list, as
 // World::step pushes them before it crushes; then crush_flag lists the elements due, and
 // crush_away, one invocation, takes them out in ascending order as World::crush_element does:
 // it books the energy each held (kinetic, rotational, gravity's and buoyancy's potential, its
@@ -21,43 +21,8 @@
 // host grows it.
 
 const FIELDS: u32 = 8u;
-const CRUSHED_AWAY_DEPTH: Real = 0.5lf;
 const CRUSHED_BOND: Real = 3.0lf; // BreakMode::Crushing, as bonds.wgsl writes a crushing failure
 const ELEMENT_GONE: Real = 4.0lf;
-
-// Element i's crushed depth, summed over its contacts with elements and with structures.
-fn crushed_depth(i: u32) -> Real {
-    let ri = radius(i);
-    var depth = 0.0lf;
-    for (var e = contact_inc_start[i]; e < contact_inc_start[i + 1u]; e++) {
-        let k = contact_inc[e] >> 1u;
-        let crushed = contact_hist[4u * k + 3u];
-        if crushed > 0.0lf {
-            let j = select(contact_pairs[2u * k], contact_pairs[2u * k + 1u], contact_pairs[2u * k] == i);
-            depth = depth + crushed * ri / (ri + radius(j));
-        }
-    }
-    for (var s = 0u; s < structures(); s++) {
-        let k = candidate_of(s, i);
-        if k != NONE {
-            depth = depth + max(mesh_dyn[header(s, H_HISTORY) + 4u * k + 3u], 0.0lf);
-        }
-    }
-    return depth;
-}
-
-fn due(i: u32) -> bool {
-    return params.has_crushing != 0.0lf && i < count(params.n_particles) && kinds[i] == FREE
-        && crushed_depth(i) >= CRUSHED_AWAY_DEPTH * radius(i);
-}
-
-@compute @workgroup_size(64)
-fn crush_watch(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let i = item(gid, groups);
-    if !halted() && due(i) {
-        atomicOr(&ctl.pending, PENDING_CRUSH);
-    }
-}
 
 fn log_floats() -> u32 {
     return FIELDS * count(params.failure_capacity);
@@ -66,7 +31,7 @@ fn log_floats() -> u32 {
 @compute @workgroup_size(64)
 fn crush_flag(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let i = item(gid, groups);
-    if due(i) {
+    if crushing_due(i) {
         // The list's order is the atomic's; crush_away sorts it.
         let slot = atomicAdd(&ctl.failures, 1u);
         if slot < log_floats() {

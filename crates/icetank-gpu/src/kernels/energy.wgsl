@@ -1,7 +1,7 @@
 // The energy budget (icetank_core::energy, SPEC §4 energy.csv).
 //
 // The ledger (EnergyLedger): each workgroup of the gather and the structures' pass has summed
-// its elements' bookings of the step (common.wgsl `book`); ledger_total sums those partials and
+// its elements' bookings of the step (common.wgsl `book`); end_of_step sums those partials and
 // adds the step's sum to the run's, as World::step adds its step's ledger.
 //
 // The energy held (World::energy_state), at a load sample, not in the step: element i holds
@@ -37,12 +37,26 @@ fn sum_partials(lane: u32, stop: bool) -> Booking {
     return s;
 }
 
+// The step is over (one workgroup): its bookings go onto the ledger, its clock moves on, and a
+// bond that failed in it, or an element crushed away, stops the recording here, so that the
+// host books it before the next step; `pending` keeps saying which (the host clears the
+// control block before each batch).
 @compute @workgroup_size(64)
-fn ledger_total(@builtin(local_invocation_id) lid: vec3<u32>) {
+fn end_of_step(@builtin(local_invocation_id) lid: vec3<u32>) {
     let stop = halted();
     let s = sum_partials(lid.x, stop);
     if lid.x == 0u && !stop {
         store_booking(0u, add_booking(load_booking(0u), s));
+        clock[0] = clock[0] + params.dt;
+        ctl.step = ctl.step + 1u;
+        if atomicLoad(&ctl.pending) != 0u {
+            atomicStore(&ctl.halt, HALT_EVENT);
+        }
+    }
+    // The step stopped after its drift: the next step's kick_drift stops too.
+    let moved = atomicLoad(&ctl.moved);
+    if lid.x == 0u && moved != 0u && atomicLoad(&ctl.halt) == 0u {
+        atomicStore(&ctl.halt, moved);
     }
 }
 

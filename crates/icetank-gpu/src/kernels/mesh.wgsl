@@ -235,7 +235,7 @@ fn mesh(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 // The closing half kick of a world with structures (integrate.wgsl `kick` in one without):
 // each element first adds what every structure puts on it, in structure order, and a free
 // element books the structures' work and what the contacts took; then a free element is
-// kicked with its whole load. One pass where the load was applied in one and the kick read it
+// kicked with its whole load and says whether it is due to be crushed away. One pass where the load was applied in one and the kick read it
 // back in the next, with the same arithmetic.
 @compute @workgroup_size(64)
 fn kick_structures(
@@ -251,7 +251,7 @@ fn kick_structures(
         let applied = apply_structures(i);
         share = applied.share;
         if kinds[i] == FREE {
-            kick_element(i, applied.force, applied.torque);
+            close_step(i, applied.force, applied.torque);
         }
     }
     book(share, lid.x, wid, groups, stop, true);

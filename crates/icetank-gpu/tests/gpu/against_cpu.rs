@@ -288,7 +288,7 @@ fn profiling_a_gpu_run_changes_no_bit_and_accounts_for_its_time() {
     assert!(kernels > 0.0 && kernels <= wall, "the kernels take {kernels} s of a {wall} s run");
     // Each step's kernels ran at least once a step (a batch that halts records its later
     // steps, which return at once); those with no items (the contacts, before any) did not.
-    for name in ["kick_drift", "watch", "bonds", "gather", "mesh_load", "kick_structures", "end_of_step"] {
+    for name in ["kick_drift", "bonds", "gather", "mesh_load", "kick_structures", "end_of_step"] {
         let k = profile.kernels.iter().find(|k| k.name == name).unwrap_or_else(|| panic!("{name} timed"));
         assert!(k.count >= steps && k.seconds > 0.0, "{name}: {} dispatches in {steps} steps", k.count);
     }
