@@ -235,8 +235,9 @@ fn mesh(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 // The closing half kick of a world with structures (integrate.wgsl `kick` in one without):
 // each element first adds what every structure puts on it, in structure order, and a free
 // element books the structures' work and what the contacts took; then a free element is
-// kicked with its whole load and says whether it is due to be crushed away. One pass where the load was applied in one and the kick read it
-// back in the next, with the same arithmetic.
+// kicked with its whole load and says whether it is due to be crushed away. One pass, where
+// the load was applied in one and the kick read it back in the next, with the same
+// arithmetic.
 @compute @workgroup_size(64)
 fn kick_structures(
     @builtin(global_invocation_id) gid: vec3<u32>,
