@@ -115,10 +115,10 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
             "kernel": kernel,
             "device_memory_bytes": held.map(|h| h.0),
             "device_memory_reserved_bytes": held.map(|h| h.1),
-            "device_memory_planned_bytes": gpu.as_ref().map(|g| g.plan.total),
+            "device_memory_planned_bytes": gpu.as_ref().map(|g| g.plan.total()),
             "device_bytes_per_element": held.map(|h| h.0 as f64 / n as f64),
-            "largest_buffer": gpu.as_ref().map(|g| &g.plan.largest.0),
-            "largest_buffer_bytes": gpu.as_ref().map(|g| g.plan.largest.1),
+            "largest_buffer": gpu.as_ref().map(|g| g.plan.largest().0),
+            "largest_buffer_bytes": gpu.as_ref().map(|g| g.plan.largest().1),
             "binding_limit_bytes": gpu.as_ref().map(|g| g.binding_limit),
             "threads": threads,
             "n_particles": n,
@@ -159,9 +159,9 @@ pub fn cmd_bench(a: BenchArgs) -> CliResult<()> {
             allocated as f64 / 1e6,
             allocated as f64 / n as f64,
             reserved as f64 / 1e6,
-            g.plan.total as f64 / 1e6,
-            g.plan.largest.0,
-            g.plan.largest.1 as f64 / 1e6,
+            g.plan.total() as f64 / 1e6,
+            g.plan.largest().0,
+            g.plan.largest().1 as f64 / 1e6,
             g.binding_limit as f64 / 1e6
         );
     }

@@ -569,9 +569,9 @@ pub(crate) fn open_stepper(
 /// Why a world of `elements` cannot run on the GPU of `info`, where its largest buffer is more
 /// than one buffer may bind there.
 fn too_large(info: &GpuInfo, elements: usize) -> Option<String> {
-    let (name, bytes) = &info.plan.largest;
-    (*bytes > info.binding_limit)
-        .then(|| icetank_gpu::stepper::too_large(&info.adapter.name, name, *bytes, info.binding_limit, elements))
+    let (name, bytes) = info.plan.largest();
+    (bytes > info.binding_limit)
+        .then(|| icetank_gpu::stepper::too_large(&info.adapter.name, name, bytes, info.binding_limit, elements))
 }
 
 /// Seconds per step of `w` on `stepper`, the median of five timed batches after a warm-up.
@@ -624,8 +624,8 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
         if let Some(g) = &gpu {
             let a = &g.adapter;
             v["gpu"] = serde_json::json!({"adapter": a.name, "backend": a.backend, "device_type": a.device_type,
-                "driver": a.driver, "device_memory_bytes": g.plan.total, "largest_buffer": g.plan.largest.0,
-                "largest_buffer_bytes": g.plan.largest.1, "binding_limit_bytes": g.binding_limit,
+                "driver": a.driver, "device_memory_bytes": g.plan.total(), "largest_buffer": g.plan.largest().0,
+                "largest_buffer_bytes": g.plan.largest().1, "binding_limit_bytes": g.binding_limit,
                 "buffers": g.plan.buffers.iter().map(|(name, bytes)| serde_json::json!({"name": name, "bytes": bytes}))
                     .collect::<Vec<_>>()});
         }
@@ -717,10 +717,10 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
             println!(
                 "  GPU memory    about {:.0} MB ({:.0} bytes an element); the largest buffer, {}, takes {:.0} MB of \
                  the {:.0} MB one buffer may bind",
-                g.plan.total as f64 / 1e6,
-                g.plan.total as f64 / i.n_particles.max(1) as f64,
-                g.plan.largest.0,
-                g.plan.largest.1 as f64 / 1e6,
+                g.plan.total() as f64 / 1e6,
+                g.plan.total() as f64 / i.n_particles.max(1) as f64,
+                g.plan.largest().0,
+                g.plan.largest().1 as f64 / 1e6,
                 g.binding_limit as f64 / 1e6
             );
             println!("  run time      about {} on the GPU", human_duration(estimate));
@@ -883,9 +883,7 @@ mod tests {
             lacks: Vec::new(),
         };
         let plan = icetank_gpu::MemoryPlan {
-            total: 900_000_000,
-            largest: ("BondBend".into(), 300_000_000),
-            buffers: vec![("BondBend".into(), 300_000_000), ("Positions".into(), 600_000_000)],
+            buffers: vec![("BondBend".into(), 300_000_000), ("Bonds' state".into(), 200_000_000)],
         };
         let info = GpuInfo { adapter, plan, binding_limit: 134_217_728 };
         let why = too_large(&info, 1_000_000).expect("a 300 MB buffer does not bind in 134 MB");

@@ -330,14 +330,22 @@ pub struct Traffic {
 /// ([`GpuStepper::memory_plan`]), bytes.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct MemoryPlan {
-    /// All buffers together.
-    pub total: u64,
-    /// The largest buffer, by name, and its bytes: the one that must fit the device's
-    /// binding limit ([`GpuStepper::binding_limit`]).
-    pub largest: (String, u64),
     /// Every buffer, by name, and its bytes, in the stepper's order of slots, then the
     /// scratch of the list builder and of the candidate finder.
     pub buffers: Vec<(String, u64)>,
+}
+
+impl MemoryPlan {
+    /// All buffers together.
+    pub fn total(&self) -> u64 {
+        self.buffers.iter().map(|b| b.1).sum()
+    }
+
+    /// The largest buffer, by name, and its bytes: the one that must fit the device's
+    /// binding limit ([`GpuStepper::binding_limit`]).
+    pub fn largest(&self) -> (&str, u64) {
+        self.buffers.iter().max_by_key(|b| b.1).map_or(("", 0), |(name, bytes)| (name.as_str(), *bytes))
+    }
 }
 
 /// The device memory a stepper holds, as the device's allocator reports it
@@ -571,9 +579,7 @@ impl GpuStepper {
                 .sum::<u64>();
             buffers.push(("new candidate lists".into(), lists));
         }
-        let total = buffers.iter().map(|b| b.1).sum();
-        let largest = buffers.iter().max_by_key(|b| b.1).cloned().unwrap_or_default();
-        MemoryPlan { total, largest, buffers }
+        MemoryPlan { buffers }
     }
 
     /// The device memory the stepper's buffers take now, as the device's allocator reports it

@@ -409,13 +409,17 @@ fn the_standard_problem_agrees_with_the_cpu_after_two_thousand_steps() {
     // 2,000 steps, to the scratch of searches and builds that have not run.
     let held = gpu.memory_held().expect("Vulkan's allocator reports what it holds");
     let own = held.allocated - held.internal;
-    eprintln!("device memory: {own} bytes allocated after 2,000 steps, {} planned", plan.total);
-    assert!(own <= plan.total && own as f64 >= 0.9 * plan.total as f64, "{own} bytes held, {} planned", plan.total);
+    eprintln!("device memory: {own} bytes allocated after 2,000 steps, {} planned", plan.total());
+    assert!(
+        own <= plan.total() && own as f64 >= 0.9 * plan.total() as f64,
+        "{own} bytes held, {} planned",
+        plan.total()
+    );
     // The bonds' buffers of three floats a bond are the largest, four of one size: which of
     // them the allocator names depends on its padding.
     let bonds = ["BondShear", "BondBend", "BondForce", "BondTorque"];
-    assert!(bonds.contains(&plan.largest.0.as_str()) && bonds.contains(&held.largest.0.as_str()), "{held:?}, {plan:?}");
-    assert!(held.largest.1.abs_diff(plan.largest.1) <= 256, "to the allocator's alignment: {held:?}, {plan:?}");
+    assert!(bonds.contains(&plan.largest().0) && bonds.contains(&held.largest.0.as_str()), "{held:?}, {plan:?}");
+    assert!(held.largest.1.abs_diff(plan.largest().1) <= 256, "to the allocator's alignment: {held:?}, {plan:?}");
     let moved = on_cpu
         .particles
         .positions
