@@ -1,10 +1,10 @@
 //! The GPU stepper: the world's state in device buffers, the passes of the step recorded as
-//! compute dispatches, many steps per submission.
+//! compute dispatches, many steps per batch.
 //!
 //! Data flow of [`GpuStepper::advance`]: the world goes up whole, unless the device already
 //! holds it (the world it left at the end of the last `advance`); batches of steps are
-//! recorded and submitted, each ending with a read of the small control block (how many
-//! steps ran, why the recording stopped); at an event the device rebuilds the contact list
+//! recorded and submitted, a few steps a submission, each batch ending with a read of the
+//! small control block (how many steps ran, why the recording stopped); at an event the device rebuilds the contact list
 //! itself (lists.rs), after renumbering its buffers in the order the host sorted the elements
 //! into when the rebuild reorders them (reorder.rs), and finds the structures' candidates
 //! (candidates.rs); a bond failure comes down as its record and its pair goes up into the
@@ -32,9 +32,16 @@ use icetank_core::{MotionExtremes, Real, StateSummary, Vec3, World};
 use std::f64::consts::PI;
 use std::time::Instant;
 
-/// Steps recorded into one submission at most: the host reads the control block once per
+/// Steps recorded into one batch at most: the host reads the control block once per
 /// batch, so this bounds how long it waits before it learns of an event.
 pub(crate) const BATCH: u64 = 256;
+
+/// Dispatches in the first submission of a batch, about 32 steps; the rest of the batch is
+/// the second. The host submits the first as soon as it has recorded it and records the rest
+/// (at most 224 steps, about 20 us each) while the device runs it, which hides that recording
+/// on a device that steps in more than about 0.14 ms. Not more parts: each submission has a
+/// cost of its own, and two already hide the recording wherever it matters.
+const FIRST_SUBMISSION: usize = 256;
 
 /// The fewest steps a batch is cut to after an event (see [`GpuStepper::batch`]).
 const SHORTEST_BATCH: u64 = 2;
@@ -1147,18 +1154,22 @@ impl GpuStepper {
         self.count(std::mem::size_of::<Control>() as u64, 0);
         self.send_motion(first, motion, sums);
         let passes = self.batch_passes(full, open_end, resume);
-        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
         let profiler = self.profiler.borrow();
         // While profiling on a device with timestamps, each dispatch is a pass of its own that
         // the device times (the same kernels in the same order).
         let timed: Vec<usize> = match profiler.as_ref().filter(|p| p.times_kernels()) {
             None => {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_bind_group(0, self.bind_group.as_ref(), &[]);
-                passes.iter().for_each(|&p| self.dispatch(&mut pass, p));
+                // In two parts, so the device starts on the first while the host records the
+                // rest: the same dispatches in the same queue order.
+                let (first, rest) = passes.split_at(FIRST_SUBMISSION.min(passes.len()));
+                self.run_passes(first);
+                if !rest.is_empty() {
+                    self.run_passes(rest);
+                }
                 Vec::new()
             }
             Some(profiler) => {
+                let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
                 let mut timed = Vec::new();
                 for &p in &passes {
                     let writes = profiler.writes(timed.len());
@@ -1172,11 +1183,11 @@ impl GpuStepper {
                     }
                 }
                 profiler.record_copy(&mut encoder, timed.len());
+                queue.submit([encoder.finish()]);
                 timed
             }
         };
         drop(profiler);
-        queue.submit([encoder.finish()]);
         self.book(Part::Recording, recording);
         self.reference_due.set(false);
         // The control block, and of each structure only its two loads (14 floats).
@@ -1300,7 +1311,7 @@ impl GpuStepper {
         }
     }
 
-    /// Records and submits the listed passes, outside a batch of steps.
+    /// Records the listed passes and submits them, in one submission.
     fn run_passes(&self, passes: &[Pass]) {
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
         {
