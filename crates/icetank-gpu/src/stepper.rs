@@ -1,18 +1,18 @@
 //! The GPU stepper: the world's state in device buffers, the passes of the step recorded as
 //! compute dispatches, many steps per batch.
 //!
-//! Data flow of [`GpuStepper::advance`]: the world goes up whole, unless the device already
-//! holds it (the world it left at the end of the last `advance`); batches of steps are
-//! recorded and submitted, a few steps a submission, each batch ending with a read of the
-//! small control block (how many steps ran, why the recording stopped); at an event the device rebuilds the contact list
-//! itself (lists.rs), after renumbering its buffers in the order the host sorted the elements
+//! Data flow of [`GpuStepper::advance`]: the world goes up whole, unless the device already holds
+//! it (the world it left at the end of the last `advance`); batches of steps are recorded and
+//! submitted (two submissions a batch), each batch ending with a read of the small control block
+//! (how many steps ran, why the recording stopped); at an event the device rebuilds the contact
+//! list itself (lists.rs), after renumbering its buffers in the order the host sorted the elements
 //! into when the rebuild reorders them (reorder.rs), and finds the structures' candidates
-//! (candidates.rs); a bond failure comes down as its record and its pair goes up into the
-//! contact list; elements crushed away are taken out on the device, and only its log comes
-//! down (crush.wgsl). The world's copies of the contact list and of the candidate lists follow
-//! the device's at the next download of their history. The structures' motion goes up once for
-//! each step, into a ring (motion.rs). At the end the dynamic state comes down (nothing when
-//! lazy: the rest on `sync`) and the host runs the step's guards.
+//! (candidates.rs); a bond failure comes down as its record and its pair goes up into the contact
+//! list; elements crushed away are taken out on the device, and only its log comes down
+//! (crush.wgsl). The world's copies of the contact list and of the candidate lists follow the
+//! device's at the next download of their history. The structures' motion goes up once for each
+//! step, into a ring (motion.rs). At the end the dynamic state comes down (nothing when lazy: the
+//! rest on `sync`) and the host runs the step's guards.
 
 use crate::candidates::{self, CandidateFinder, ListSize};
 use crate::device::{Gpu, WORKGROUP, groups, storage_group, storage_layout};
