@@ -4,7 +4,8 @@
 // held it books.
 //
 // In every step the closing half kick (integrate.wgsl `kick`, mesh.wgsl `kick_structures`)
-// says whether an element is due (`crushing_due` in common.wgsl): the step ends with an event. The host first adds the bonds that failed in that step to the contact list, as
+// says whether an element is due (`crushing_due` in common.wgsl): the step ends with an
+// event. The host first adds the bonds that failed in that step to the contact list, as
 // World::step pushes them before it crushes; then crush_flag lists the elements due, and
 // crush_away, one invocation, takes them out in ascending order as World::crush_element does:
 // it books the energy each held (kinetic, rotational, gravity's and buoyancy's potential, its
