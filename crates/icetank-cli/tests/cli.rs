@@ -932,11 +932,11 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     assert!(bytes("device_memory_bytes") >= bytes("largest_buffer_bytes"));
     assert!(bytes("largest_buffer_bytes") > 0 && bytes("largest_buffer_bytes") <= bytes("binding_limit_bytes"));
     let largest = v["gpu"]["largest_buffer"].as_str().unwrap_or_default();
-    // Three floats a bond (five bonds an element), or three an element for each of the five
-    // planes of the tank: the largest buffers are of about one size.
+    // Three floats a bond (five bonds an element): the largest buffers are the bonds', four of
+    // one size (the planes' springs take a block only for the elements near the tank's walls).
     assert!(
-        ["BondShear", "BondBend", "BondForce", "BondTorque", "PlaneSprings"].contains(&largest),
-        "the bonds' buffers or the planes' springs are the largest, not {largest}"
+        ["BondShear", "BondBend", "BondForce", "BondTorque"].contains(&largest),
+        "the bonds' buffers are the largest, not {largest}"
     );
     // Every buffer by name: they add up to the total, and the largest is the one named.
     let buffers = v["gpu"]["buffers"].as_array().expect("gpu.buffers");

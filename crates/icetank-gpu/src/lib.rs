@@ -13,7 +13,8 @@
 //! sphere–mesh contacts of the structures with their loads, and the crushing of contacts.
 //! On the GPU too, at events: the neighbour-list rebuild when anything has moved half the skin
 //! (a cell sort over the elements' bounds, each element's pairs sorted, the tangential history
-//! carried over, the incidence binned and sorted: the CPU's list, pair for pair), the
+//! carried over, the incidence binned and sorted: the CPU's list, pair for pair) with the
+//! list of the elements near enough a tank plane to hold springs on it, the
 //! incidence again when failed bonds join the contact list, and the structures' triangle
 //! candidates (after each rebuild, and when a structure has moved half the skin: the CPU's
 //! lists, element for element), and the elements crushed away (their energy booked, their
@@ -41,6 +42,7 @@ mod candidates;
 pub mod device;
 mod lists;
 pub mod motion;
+mod plane_list;
 mod profile;
 mod reorder;
 mod scan;

@@ -1,23 +1,25 @@
 //! The GPU stepper: the world's state in device buffers, the passes of the step recorded as
 //! compute dispatches, many steps per batch.
 //!
-//! Data flow of [`GpuStepper::advance`]: the world goes up whole, unless the device already holds
-//! it (the world it left at the end of the last `advance`); batches of steps are recorded and
-//! submitted (two submissions a batch), each batch ending with a read of the small control block
-//! (how many steps ran, why the recording stopped); at an event the device rebuilds the contact
-//! list itself (lists.rs), after renumbering its buffers in the order the host sorted the elements
-//! into when the rebuild reorders them (reorder.rs), and finds the structures' candidates
-//! (candidates.rs); a bond failure comes down as its record and its pair goes up into the contact
-//! list; elements crushed away are taken out on the device, and only its log comes down
-//! (crush.wgsl). The world's copies of the contact list and of the candidate lists follow the
-//! device's at the next download of their history. The structures' motion goes up once for each
-//! step, into a ring (motion.rs). At the end the dynamic state comes down (nothing when lazy: the
-//! rest on `sync`) and the host runs the step's guards.
+//! Data flow of [`GpuStepper::advance`]: the world goes up whole, unless the device already
+//! holds it (the world it left at the end of the last `advance`); batches of steps are recorded
+//! and submitted (two submissions a batch), each batch ending with a read of the small control
+//! block (how many steps ran, why the recording stopped); at an event the device rebuilds the
+//! contact list and the plane list itself (lists.rs, plane_list.rs), after renumbering its
+//! buffers in the order the host sorted the elements into when the rebuild reorders them
+//! (reorder.rs), and finds the structures' candidates (candidates.rs); a bond failure comes
+//! down as its record and its pair goes up into the contact list; elements crushed away are
+//! taken out on the device, and only its log comes down (crush.wgsl). The world's copies of the
+//! contact list and of the candidate lists follow the device's at the next download of their
+//! history. The structures' motion goes up once for each step, into a ring (motion.rs). At the
+//! end the dynamic state comes down (nothing when lazy: the rest on `sync`) and the host runs
+//! the step's guards.
 
 use crate::candidates::{self, CandidateFinder, ListSize};
 use crate::device::{Gpu, WORKGROUP, groups, storage_group, storage_layout};
 use crate::lists::{Grid, ListBuilder, StepBuffers};
 use crate::motion::{MOTION_RING, MotionRing, ring_slot, same_bits};
+use crate::plane_list::{PlaneList, blocks_of};
 use crate::profile::{Part, Profiler};
 use crate::reorder::{Renumbering, Rows};
 use bytemuck::{Pod, Zeroable};
@@ -53,6 +55,8 @@ const HALT_SUSPECT: u32 = 3;
 const HALT_EVENT: u32 = 2;
 /// The crushing's log cannot hold the elements due and what they would change (crush.wgsl).
 const HALT_LOG_FULL: u32 = 4;
+/// An element touched a plane it holds no springs for (gather.wgsl): a defect of the plane list.
+const HALT_UNLISTED: u32 = 5;
 /// Why a step halted with HALT_EVENT (bits of Control.pending): an element is to be crushed
 /// away (a bond failed is the other bit).
 const PENDING_CRUSH: u32 = 2;
@@ -252,6 +256,8 @@ struct Sizes {
     structures: u32,
     /// Candidate spheres of all structures.
     candidates: u32,
+    /// Elements that hold a block of plane springs (plane_list.rs).
+    plane_blocks: u32,
 }
 
 /// Advances a [`World`] on the GPU. Pipelines are built once; buffers follow the world's size.
@@ -306,6 +312,8 @@ pub struct GpuStepper {
     reference_stale: std::cell::Cell<bool>,
     /// Finds the structures' candidates on the device.
     finder: CandidateFinder,
+    /// Builds the list of the elements that hold plane springs on the device.
+    plane_list: PlaneList,
     /// The sizes of the device's candidate lists, structure by structure.
     candidate_sizes: Vec<ListSize>,
     /// The device's candidate lists are newer than the world's: the next download of their
@@ -338,7 +346,7 @@ pub struct Traffic {
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct MemoryPlan {
     /// Every buffer, by name, and its bytes, in the stepper's order of slots, then the
-    /// scratch of the list builder and of the candidate finder.
+    /// scratch of the list builders and of the candidate finder.
     pub buffers: Vec<(String, u64)>,
 }
 
@@ -451,6 +459,7 @@ impl GpuStepper {
         let lists = ListBuilder::new(device, include_str!("kernels/scalar.wgsl"));
         let renumbering = Renumbering::new(device, include_str!("kernels/scalar.wgsl"));
         let finder = CandidateFinder::new(device, include_str!("kernels/scalar.wgsl"));
+        let plane_list = PlaneList::new(device, include_str!("kernels/scalar.wgsl"));
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(device_error(format!("a kernel did not build: {e}")));
         }
@@ -480,6 +489,7 @@ impl GpuStepper {
             list_stale: Default::default(),
             reference_stale: Default::default(),
             finder,
+            plane_list,
             candidate_sizes: Vec::new(),
             candidates_stale: Default::default(),
             motion_sent: std::cell::RefCell::new(MotionRing::new(0)),
@@ -556,7 +566,7 @@ impl GpuStepper {
     /// The device memory a run of `world` takes ([`MemoryPlan`]): every buffer of the state as
     /// the stepper sizes it at the first `advance`, with the contact and candidate lists as the
     /// world's first lists make them (built here on a copy when the world is not prepared yet),
-    /// their room to grow, and the scratch of the list builder and the candidate finder.
+    /// their room to grow, and the scratch of the list builders and the candidate finder.
     pub fn memory_plan(world: &World) -> MemoryPlan {
         if !world.is_prepared() {
             let mut prepared = world.clone();
@@ -575,6 +585,8 @@ impl GpuStepper {
             .collect();
         let n = world.particles.len();
         buffers.push(("list builder scratch".into(), ListBuilder::scratch_bytes(n)));
+        let blocks = plane_blocks(world).1 as usize;
+        buffers.push(("plane list scratch".into(), PlaneList::scratch_bytes(n, world.planes.len(), blocks)));
         let structures = world.structures.len();
         if structures > 0 {
             buffers.push(("candidate finder scratch".into(), CandidateFinder::scratch_bytes(structures, n)));
@@ -845,7 +857,6 @@ impl GpuStepper {
         self.count(4 * (r.order.len() + r.new_slot.len() + r.bond_order.len()) as u64, 0);
         self.bind_lists();
         let (n, nb) = (world.particles.len() as u64, world.bonds.len() as u64);
-        let np = world.planes.len() as u32;
         let b = |k: Slot| &self.buffers[k as usize];
         let rows = |k: Slot, rows: u64, width: u32| Rows { data: b(k), rows, width };
         // Every buffer of the elements follows, the loads too (the step the rebuild stopped
@@ -856,7 +867,8 @@ impl GpuStepper {
             rows(Slot::Load, n, 12),
             rows(Slot::Props, n, 8),
             rows(Slot::Kinds, n, 1),
-            rows(Slot::PlaneSprings, n, 6 * np),
+            // The column of the plane blocks; the blocks keep their places.
+            rows(Slot::PlaneSprings, n, 2),
         ];
         // The applied loads, where the buffer holds them (has_applied).
         if self.applied {
@@ -895,8 +907,8 @@ impl GpuStepper {
         Ok(())
     }
 
-    /// Builds the contact list on the device from its positions and the old list's history,
-    /// and takes its positions as the reference positions.
+    /// Builds the contact list and the plane list on the device from its positions and the
+    /// old lists' history, and takes its positions as the reference positions.
     fn build_list(&mut self, world: &World) -> Result<(), StepperError> {
         let (n, grid) = (world.particles.len(), grid_of(world));
         let submit = |gpu: &Gpu, encoder: wgpu::CommandEncoder| gpu.queue.submit([encoder.finish()]);
@@ -905,20 +917,32 @@ impl GpuStepper {
         let lists = &self.lists;
         lists.set_parameters(&self.gpu, grid, 0);
         lists.record_counts(&mut encoder, n);
+        let step = [Slot::State, Slot::Props, Slot::PlaneSprings].map(|k| &self.buffers[k as usize]);
+        self.plane_list.bind(&self.gpu, world, step);
+        self.plane_list.record_counts(&mut encoder);
         submit(&self.gpu, encoder);
-        let (buffer, at) = self.lists.total(n);
-        let got = self.read_ranges(&[(buffer, at, 4)])?;
-        let total = u32::from_le_bytes(got[0][..4].try_into().expect("four bytes")) as u64;
+        let ((buffer, at), (blocks_buffer, blocks_at)) = (self.lists.total(n), self.plane_list.total());
+        let got = self.read_ranges(&[(buffer, at, 4), (blocks_buffer, blocks_at, 4)])?;
+        let [total, blocks] = [0, 1].map(|k| u32::from_le_bytes(got[k][..4].try_into().expect("four bytes")) as u64);
         // The new list is filled into the contact output and energy, which the next step
         // writes before it reads them.
         self.reserve(Slot::ContactOut, 48 * total, 0)?;
         self.reserve(Slot::ContactEnergy, 24 * total, 0)?;
+        let step = [Slot::State, Slot::Props, Slot::PlaneSprings].map(|k| &self.buffers[k as usize]);
+        self.plane_list.reserve(&self.gpu, blocks as usize, step);
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
         self.bind_lists();
         self.lists.record_fill(&mut encoder, n);
+        self.plane_list.record_fill(&mut encoder);
         submit(&self.gpu, encoder);
         for (slot, bytes) in [(Slot::ContactPairs, 8), (Slot::ContactHist, 32), (Slot::ContactInc, 8)] {
             self.reserve(slot, bytes * total, 0)?;
+        }
+        // The new column is kept; the new blocks go in behind it. A buffer that must grow
+        // takes room for a quarter more blocks, as the list's scratch does.
+        let (column, width) = (8 * n as u64, 24 * world.planes.len() as u64);
+        if self.buffers[Slot::PlaneSprings as usize].size() < column + width * blocks {
+            self.reserve(Slot::PlaneSprings, column + width * (blocks + blocks / 4), column)?;
         }
         self.set_contact_count(total as usize);
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
@@ -928,6 +952,10 @@ impl GpuStepper {
             encoder.copy_buffer_to_buffer(b(Slot::ContactOut), 0, b(Slot::ContactHist), 0, 32 * total);
             encoder.clear_buffer(b(Slot::ContactOut), 0, Some(48 * total));
         }
+        if width * blocks > 0 {
+            let new_blocks = self.plane_list.new_blocks();
+            encoder.copy_buffer_to_buffer(new_blocks, 0, b(Slot::PlaneSprings), column, width * blocks);
+        }
         self.bind_lists();
         let lists = &self.lists;
         lists.set_parameters(&self.gpu, grid, total as usize);
@@ -935,6 +963,7 @@ impl GpuStepper {
         self.set_reference(&mut encoder);
         submit(&self.gpu, encoder);
         self.sizes.contacts = total as u32;
+        self.sizes.plane_blocks = blocks as u32;
         self.device_builds += 1;
         self.list_stale.set(true);
         self.reference_due.set(false);
@@ -1030,6 +1059,7 @@ impl GpuStepper {
             }
         }
         let (device_contacts, device_candidates) = (self.sizes.contacts, self.sizes.candidates);
+        let device_blocks = self.sizes.plane_blocks;
         if self.sizes.particles as usize != world.particles.len() {
             self.lists_bound = false;
         }
@@ -1039,6 +1069,8 @@ impl GpuStepper {
         } else if self.list_stale.get() {
             self.sizes.contacts = device_contacts;
         }
+        self.sizes.plane_blocks =
+            if slots.contains(&Slot::PlaneSprings) { plane_blocks(world).1 } else { device_blocks };
         if slots.contains(&Slot::MeshTopo) {
             self.candidate_sizes = list_sizes(world);
             self.candidates_stale.set(false);
@@ -1116,7 +1148,7 @@ impl GpuStepper {
         if slots.contains(&Slot::MeshDyn) {
             self.refresh_candidates(world)?;
         }
-        let lens: Vec<(Slot, usize)> = slots.iter().map(|&k| (k, live_len(world, k))).collect();
+        let lens: Vec<(Slot, usize)> = slots.iter().map(|&k| (k, live_len(world, &self.sizes, k))).collect();
         let got = self.read(&lens)?;
         for (&k, bytes) in slots.iter().zip(&got) {
             write_back(world, k, bytes);
@@ -1649,6 +1681,11 @@ impl Stepper for GpuStepper {
                     self.crush_on_device(world, last_start)?;
                     Some(Part::Crushing)
                 }
+                HALT_UNLISTED => {
+                    let what = "an element touched a tank plane it holds no springs for: the plane list \
+                                (plane_list.wgsl) missed it, a defect";
+                    return Err(device_error(what));
+                }
                 other => return Err(device_error(format!("the control block reads halt = {other}"))),
             };
             if let (Some(t), Some(part), Some(p)) = (t, part, self.profiler.borrow_mut().as_mut()) {
@@ -1892,11 +1929,22 @@ fn sizes_of(world: &World) -> Sizes {
         contacts: world.neighbours.contacts.len() as u32,
         structures: world.structures.len() as u32,
         candidates: world.structures.iter().map(|s| s.candidates.active.len() as u32).sum(),
+        // What the device holds, which a whole upload finds (plane_blocks).
+        plane_blocks: 0,
     }
 }
 
+/// The plane blocks a whole upload gives the world's elements ([`blocks_of`]), found from the
+/// positions the device's Verlet-list trigger measures from: the reference positions, or the
+/// positions where the world has none yet.
+fn plane_blocks(world: &World) -> (Vec<Option<u32>>, u32) {
+    let reference = &world.neighbours.reference;
+    let at = if reference.len() == world.particles.len() { reference } else { &world.particles.positions };
+    blocks_of(world, at, world.neighbours.skin)
+}
+
 /// Bytes of a dynamic buffer that hold the world's state (the buffers are padded beyond).
-fn live_len(world: &World, slot: Slot) -> usize {
+fn live_len(world: &World, sizes: &Sizes, slot: Slot) -> usize {
     let (n, f) = (world.particles.len(), 8);
     let (nb, nc, np) = (world.bonds.len(), world.neighbours.contacts.len(), world.planes.len());
     match slot {
@@ -1907,7 +1955,7 @@ fn live_len(world: &World, slot: Slot) -> usize {
         Slot::BondIntact => nb * 4,
         Slot::ContactHist => 4 * nc * f,
         Slot::ContactOut => 6 * nc * f,
-        Slot::PlaneSprings => 3 * n * np * f,
+        Slot::PlaneSprings => (n + 3 * np * sizes.plane_blocks as usize) * f,
         Slot::MeshDyn => {
             world.structures.iter().map(|s| (MESH_HISTORY + MESH_OUTPUT) * s.candidates.active.len()).sum::<usize>() * f
         }
@@ -1984,8 +2032,16 @@ fn write_back(world: &mut World, slot: Slot, bytes: &[u8]) {
             }
         }
         Slot::PlaneSprings => {
-            for (k, s) in world.plane_springs.iter_mut().enumerate() {
-                *s = vec3(&v, 3 * k);
+            let (n, np) = (p.len(), world.planes.len());
+            world.plane_springs.clear();
+            world.plane_springs.resize(n * np, Vec3::ZERO);
+            for i in 0..n {
+                if v[i] >= 0.0 {
+                    let block = n + 3 * np * v[i] as usize;
+                    for k in 0..np {
+                        world.plane_springs[i * np + k] = vec3(&v, block + 3 * k);
+                    }
+                }
             }
         }
         Slot::MeshDyn => {
@@ -2145,7 +2201,15 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize, applied: bo
             Slot::ContactOut => outputs(&c.outputs),
             Slot::ContactIncStart => words(incidence_start(&c.incidence.start, n)),
             Slot::ContactInc => words(c.incidence.entries.iter().copied()),
-            Slot::PlaneSprings => reals(flat(&world.plane_springs)),
+            // The column of each element's block (−1 for none), then the blocks
+            // (plane_list.wgsl).
+            Slot::PlaneSprings => {
+                let np = world.planes.len();
+                let (blocks, _) = plane_blocks(world);
+                let column = blocks.iter().map(|b| b.map_or(-1.0, |b| b as f64));
+                let held = (0..n).filter(|&i| blocks[i].is_some());
+                reals(column.chain(held.flat_map(|i| flat(&world.plane_springs[i * np..(i + 1) * np]))))
+            }
             Slot::MeshTopo => mesh.as_ref().map_or_else(Vec::new, |m| m.0.clone()),
             Slot::MeshGeom => mesh.as_ref().map_or_else(Vec::new, |m| reals(m.1.iter().copied())),
             Slot::MeshDyn => mesh.as_ref().map_or_else(Vec::new, |m| reals(m.2.iter().copied())),

@@ -11,6 +11,7 @@ const HALT_REBUILD: u32 = 1u; // something moved half the skin: the lists are re
 const HALT_EVENT: u32 = 2u; // a bond failed (its pair joins the contact list) or an element is crushed away
 const HALT_SUSPECT: u32 = 3u; // a rebuild, after something moved suspect_distance: the host checks the state
 const HALT_LOG_FULL: u32 = 4u; // crush.wgsl: the elements due to be crushed away and their log do not fit the log
+const HALT_UNLISTED: u32 = 5u; // gather.wgsl: an element touched a plane it holds no springs for (a defect)
 
 // Every constant of the step, written by the host once per batch. Counts are stored as Real so
 // that the struct has one alignment; they are exact integers.
@@ -141,6 +142,8 @@ fn effective_mass(ma: Real, mb: Real) -> Real {
 @group(0) @binding(21) var<storage, read_write> contact_out: array<Real>;
 @group(0) @binding(22) var<storage, read_write> contact_inc_start: array<u32>;
 @group(0) @binding(23) var<storage, read_write> contact_inc: array<u32>;
+// The tank's planes' tangential springs: each element's block (−1 for none), then the blocks,
+// 3 per plane in plane order (plane_list.wgsl).
 @group(0) @binding(24) var<storage, read_write> plane_springs: array<Real>;
 // Structures (mesh.wgsl lays them out).
 @group(0) @binding(25) var<storage, read_write> mesh_topo: array<u32>;
@@ -255,6 +258,18 @@ fn zero_bond_output(k: u32) {
 
 fn halted() -> bool {
     return atomicLoad(&ctl.halt) != 0u || atomicLoad(&ctl.moved) != 0u;
+}
+
+// Where element i's block of plane springs starts in plane_springs, for np planes; NO_BLOCK
+// where it holds none, as an element out of reach of every plane does (plane_list.wgsl).
+const NO_BLOCK: u32 = 0xffffffffu;
+
+fn plane_block(i: u32, np: u32) -> u32 {
+    let b = plane_springs[i];
+    if b < 0.0lf {
+        return NO_BLOCK;
+    }
+    return count(params.n_particles) + 3u * np * count(b);
 }
 
 fn position(i: u32) -> Vec3 {

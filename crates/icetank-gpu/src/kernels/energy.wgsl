@@ -131,13 +131,18 @@ fn held_by(i: u32) -> Booking {
     }
     var elastic = 0.0lf;
     let np = count(params.n_planes);
+    let block = plane_block(i, np);
     for (var p = 0u; p < np; p++) {
         let point = Vec3(params.planes[7u * p], params.planes[7u * p + 1u], params.planes[7u * p + 2u]);
         let normal = Vec3(params.planes[7u * p + 3u], params.planes[7u * p + 4u], params.planes[7u * p + 5u]);
         let dist = dot3(x - point, normal);
         if dist < r {
-            let s = 3u * (i * np + p);
-            let spring = Vec3(plane_springs[s], plane_springs[s + 1u], plane_springs[s + 2u]);
+            // An element that holds no springs has a zero spring on every plane (gather.wgsl).
+            var spring = ZERO3;
+            if block != NO_BLOCK {
+                let s = block + 3u * p;
+                spring = Vec3(plane_springs[s], plane_springs[s + 1u], plane_springs[s + 2u]);
+            }
             elastic = elastic + stored_energy(params.contact_modulus_pi * r, params.contact_poisson, r - dist, 0.0lf, spring);
         }
     }

@@ -1,6 +1,7 @@
 // The per-element sum (World::gather_forces, then World::water_forces): gravity, the applied
 // load and background damping, the element's bond and contact entries in incidence order, the
-// tank's planes with their tangential springs (SPEC §2.5), then the water (SPEC §2.6:
+// tank's planes with their tangential springs (SPEC §2.5; an element out of reach of every
+// plane holds none, plane_list.wgsl), then the water (SPEC §2.6:
 // spherical-cap buoyancy, quadratic drag and drag torque). Each element writes only its own
 // slots, so the sum is the same however the invocations are scheduled. Each element also books
 // its share of the step's energy budget (energy.wgsl): the energy of the bonds and contacts of
@@ -145,15 +146,23 @@ fn gather_element(i: u32) -> Booking {
     var friction = touching.energy.y;
 
     let np = count(params.n_planes);
+    let block = plane_block(i, np);
     for (var p = 0u; p < np; p++) {
         let point = Vec3(params.planes[7u * p], params.planes[7u * p + 1u], params.planes[7u * p + 2u]);
         let normal = Vec3(params.planes[7u * p + 3u], params.planes[7u * p + 4u], params.planes[7u * p + 5u]);
-        let s = 3u * (i * np + p);
+        let s = block + 3u * p;
         let dist = dot3(x - point, normal);
         if dist >= r {
-            plane_springs[s] = 0.0lf;
-            plane_springs[s + 1u] = 0.0lf;
-            plane_springs[s + 2u] = 0.0lf;
+            if block != NO_BLOCK {
+                plane_springs[s] = 0.0lf;
+                plane_springs[s + 1u] = 0.0lf;
+                plane_springs[s + 2u] = 0.0lf;
+            }
+            continue;
+        }
+        // The plane list holds every element that can reach a plane before the next rebuild.
+        if block == NO_BLOCK {
+            atomicStore(&ctl.halt, HALT_UNLISTED);
             continue;
         }
         let arm = -normal * dist;

@@ -85,6 +85,27 @@ fn two_thousand_steps_of_a_busy_sheet_agree_with_the_cpu_to_rounding() {
     ledgers_agree(&on_cpu, &on_gpu, &["work", "bond damping", "contact damping", "friction", "drag"]);
 }
 
+/// On the device only the elements within reach of a plane (their radius and the skin) hold
+/// springs on it (plane_list.rs): of the busy sheet, its lowest layer, which rests on the
+/// floor, and not the two above. The springs' buffer is a column of 8 bytes an element and a
+/// block of 24 bytes a plane for each of those.
+#[test]
+fn only_the_elements_within_reach_of_a_plane_hold_springs_on_the_device() {
+    let w = busy_sheet();
+    let (n, np, p) = (w.particles.len(), w.planes.len(), &w.particles);
+    let floor = w.planes[0];
+    let reach = |i: usize| (p.positions[i] - floor.point).dot(floor.normal) < p.radii[i] + w.params.skin;
+    let near = (0..n).filter(|&i| reach(i)).count();
+    let lowest = p.positions.iter().map(|x| x.z).fold(f64::INFINITY, f64::min);
+    let bottom_layer = p.positions.iter().filter(|x| x.z < lowest + 0.5 * p.radii[0]).count();
+    assert_eq!(near, bottom_layer, "the lowest layer is within reach of the floor, and only it");
+    assert!(3 * near <= n + 2 * n / 10, "{near} of {n} elements near the floor");
+    let plan = icetank_gpu::GpuStepper::memory_plan(&w);
+    let springs = plan.buffers.iter().find(|b| b.0 == "PlaneSprings").expect("the springs' buffer").1;
+    let live = 8 * (n + 3 * np * near) as u64;
+    assert!(springs >= live && springs < live + 16, "{springs} bytes planned for {live} live");
+}
+
 /// The contact lists are the same on both backends, pair for pair in the same order, with the
 /// same incidence, the tangential history within rounding of `force_scale`, and the same
 /// reference positions to rounding: the device's builds are the host's.
@@ -687,6 +708,10 @@ fn the_device_builds_the_cpus_contact_lists_for_a_loose_heap() {
     assert!(moved <= 1e-9, "positions differ by {moved:.3e} m");
     let force_scale = on_cpu.particles.forces.iter().map(|f| f.length()).fold(0.0, f64::max);
     lists_agree(&on_cpu, &on_gpu, force_scale, true);
+    // The walls' springs too, which the device carried through its own plane lists.
+    let springs =
+        on_cpu.plane_springs.iter().zip(&on_gpu.plane_springs).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
+    assert!(springs <= 1e-6 * force_scale, "plane springs differ by {springs:.3e} N");
     ledgers_agree(&on_cpu, &on_gpu, &["work", "contact damping", "friction"]);
 
     let Some(mut host_built) = harness::gpu() else { return };
@@ -706,6 +731,10 @@ fn the_device_builds_the_cpus_contact_lists_for_a_loose_heap() {
     assert_eq!(on_gpu.particles.angular_velocities, by_host.particles.angular_velocities);
     assert_eq!(on_gpu.neighbours.contacts.a, by_host.neighbours.contacts.a);
     assert_eq!(on_gpu.neighbours.contacts.springs, by_host.neighbours.contacts.springs);
+    let sliding = on_gpu.plane_springs.iter().filter(|s| s.length() > 0.0).count();
+    eprintln!("{sliding} springs on the walls");
+    assert!(sliding >= 10, "the walls carry friction: {sliding} springs");
+    assert_eq!(on_gpu.plane_springs, by_host.plane_springs, "the device's plane lists against the host's");
     assert_eq!(on_gpu.energy, by_host.energy);
 }
 
