@@ -36,6 +36,21 @@ pub(crate) fn blocks_of(world: &World, positions: &[icetank_core::Vec3], skin: f
     (slots, blocks)
 }
 
+/// The floats of the tank's planes as the kernels read them (Params.planes in common.wgsl, and
+/// this list's parameters): point (3), normal (3) and friction (1) of each.
+pub(crate) fn plane_floats(world: &World) -> impl Iterator<Item = f64> + '_ {
+    world
+        .planes
+        .iter()
+        .flat_map(|pl| [pl.point.x, pl.point.y, pl.point.z, pl.normal.x, pl.normal.y, pl.normal.z, pl.friction])
+}
+
+/// Room for `blocks` blocks and a quarter more, so that a list that grows a little at each
+/// rebuild does not take a new buffer every time: the scratch's and the step's springs'.
+pub(crate) fn with_room(blocks: u64) -> u64 {
+    blocks + blocks / 4
+}
+
 struct Scratch {
     elements: usize,
     planes: usize,
@@ -68,8 +83,8 @@ impl PlaneList {
     /// (with the room [`PlaneList::reserve`] gives them), bytes.
     pub fn scratch_bytes(n: usize, planes: usize, blocks: usize) -> u64 {
         let starts = n as u64 + 1;
-        let room = blocks + blocks / 4;
-        (8 * (HEAD + PLANE * planes) + 24 * planes * room) as u64 + 4 * (starts + Scan::block_words(starts))
+        let room = with_room(blocks as u64);
+        (8 * (HEAD + PLANE * planes)) as u64 + 24 * planes as u64 * room + 4 * (starts + Scan::block_words(starts))
     }
 
     /// Sizes the scratch for `world` (keeping the new blocks' room), writes the parameters
@@ -90,24 +105,18 @@ impl PlaneList {
         }
         let s = self.scratch.as_ref().expect("sized above");
         let mut p = vec![n as f64, np as f64, world.neighbours.skin, 0.0];
-        p.extend(
-            world.planes.iter().flat_map(|pl| {
-                [pl.point.x, pl.point.y, pl.point.z, pl.normal.x, pl.normal.y, pl.normal.z, pl.friction]
-            }),
-        );
+        p.extend(plane_floats(world));
         gpu.queue.write_buffer(&s.params, 0, bytemuck::cast_slice(&p));
         self.scan_group = Some(self.scan.group(device, &s.block_start, &s.block_sums));
         self.regroup(device, step);
     }
 
-    /// Makes the new blocks' scratch hold `blocks` blocks, with a quarter more room, so that a
-    /// list that grows a little at each rebuild does not take new scratch every time.
+    /// Makes the new blocks' scratch hold `blocks` blocks, with room to grow ([`with_room`]).
     pub fn reserve(&mut self, gpu: &Gpu, blocks: usize, step: [&wgpu::Buffer; 3]) {
         let s = self.scratch.as_mut().expect("the plane list is bound before it is filled");
         let width = 24 * s.planes as u64;
         if s.new_blocks.size() < width * blocks as u64 {
-            let room = blocks as u64 + blocks as u64 / 4;
-            s.new_blocks = scratch_buffer(&gpu.device, "new blocks", width * room);
+            s.new_blocks = scratch_buffer(&gpu.device, "new blocks", width * with_room(blocks as u64));
             self.regroup(&gpu.device, step);
         }
     }

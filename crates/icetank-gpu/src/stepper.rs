@@ -19,7 +19,7 @@ use crate::candidates::{self, CandidateFinder, ListSize};
 use crate::device::{Gpu, WORKGROUP, groups, storage_group, storage_layout};
 use crate::lists::{Grid, ListBuilder, StepBuffers};
 use crate::motion::{MOTION_RING, MotionRing, ring_slot, same_bits};
-use crate::plane_list::{PlaneList, blocks_of};
+use crate::plane_list::{PlaneList, blocks_of, plane_floats, with_room};
 use crate::profile::{Part, Profiler};
 use crate::reorder::{Renumbering, Rows};
 use bytemuck::{Pod, Zeroable};
@@ -917,8 +917,7 @@ impl GpuStepper {
         let lists = &self.lists;
         lists.set_parameters(&self.gpu, grid, 0);
         lists.record_counts(&mut encoder, n);
-        let step = [Slot::State, Slot::Props, Slot::PlaneSprings].map(|k| &self.buffers[k as usize]);
-        self.plane_list.bind(&self.gpu, world, step);
+        self.plane_list.bind(&self.gpu, world, plane_list_buffers(&self.buffers));
         self.plane_list.record_counts(&mut encoder);
         submit(&self.gpu, encoder);
         let ((buffer, at), (blocks_buffer, blocks_at)) = (self.lists.total(n), self.plane_list.total());
@@ -928,8 +927,7 @@ impl GpuStepper {
         // writes before it reads them.
         self.reserve(Slot::ContactOut, 48 * total, 0)?;
         self.reserve(Slot::ContactEnergy, 24 * total, 0)?;
-        let step = [Slot::State, Slot::Props, Slot::PlaneSprings].map(|k| &self.buffers[k as usize]);
-        self.plane_list.reserve(&self.gpu, blocks as usize, step);
+        self.plane_list.reserve(&self.gpu, blocks as usize, plane_list_buffers(&self.buffers));
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
         self.bind_lists();
         self.lists.record_fill(&mut encoder, n);
@@ -939,10 +937,10 @@ impl GpuStepper {
             self.reserve(slot, bytes * total, 0)?;
         }
         // The new column is kept; the new blocks go in behind it. A buffer that must grow
-        // takes room for a quarter more blocks, as the list's scratch does.
+        // takes room to grow, as the list's scratch does.
         let (column, width) = (8 * n as u64, 24 * world.planes.len() as u64);
         if self.buffers[Slot::PlaneSprings as usize].size() < column + width * blocks {
-            self.reserve(Slot::PlaneSprings, column + width * (blocks + blocks / 4), column)?;
+            self.reserve(Slot::PlaneSprings, column + width * with_room(blocks), column)?;
         }
         self.set_contact_count(total as usize);
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
@@ -1791,6 +1789,12 @@ impl Stepper for GpuStepper {
     }
 }
 
+/// The step's buffers the plane list binds (plane_list.rs): the positions, the properties,
+/// the springs.
+fn plane_list_buffers(buffers: &[wgpu::Buffer]) -> [&wgpu::Buffer; 3] {
+    [Slot::State, Slot::Props, Slot::PlaneSprings].map(|k| &buffers[k as usize])
+}
+
 /// The step's buffers the candidate finder binds (candidates.rs).
 fn finder_buffers(buffers: &[wgpu::Buffer]) -> candidates::StepBuffers<'_> {
     let b = |k: Slot| &buffers[k as usize];
@@ -2155,9 +2159,7 @@ fn slot_data(world: &World, slots: &[Slot], failure_capacity: usize, applied: bo
             // The parameters, then the tank's planes (Params.planes in common.wgsl).
             Slot::Params => {
                 let mut bytes = bytemuck::bytes_of(&params).to_vec();
-                bytes.extend(reals(world.planes.iter().flat_map(|pl| {
-                    [pl.point.x, pl.point.y, pl.point.z, pl.normal.x, pl.normal.y, pl.normal.z, pl.friction]
-                })));
+                bytes.extend(reals(plane_floats(world)));
                 bytes
             }
             Slot::Control => bytemuck::bytes_of(&Control::default()).to_vec(),
