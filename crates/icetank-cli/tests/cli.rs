@@ -86,6 +86,11 @@ const TINY: &[&str] = &[
     "run.window=[0.1,0.35]",
 ];
 
+/// The tiny run at half its width (394 elements), for the GPU tests: CI's software Vulkan driver
+/// runs the f64 shaders at about 2e5 particle-steps/s, so the GPU runs' time goes with their
+/// elements. It still breaks ice (22 bonds).
+const NARROW: &[&str] = &["--set", "ice.width=0.2"];
+
 fn run_tiny(out: &Path, extra: &[&str]) -> Output {
     let mut args = vec!["run", "cases/cssrc/202.toml", "--quiet", "--out", out.to_str().unwrap()];
     args.extend_from_slice(TINY);
@@ -948,7 +953,7 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
 
     // Profiled, which changes no bit: the killed run below is not, and gives the same bytes.
     let straight = tmp("gpu-straight");
-    let out = run_tiny(&straight, &["--backend", "gpu", "--profile"]);
+    let out = run_tiny(&straight, &[NARROW, &["--backend", "gpu", "--profile"]].concat());
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let profile: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(straight.join("profile.json")).unwrap()).unwrap();
@@ -978,11 +983,19 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     // What the device held at the end: at least the plan check made of the same case before its
     // first step (buffers grow, and wgpu's own come on top), and not far over it.
     let held = summary["device_memory_bytes"].as_u64().expect("a GPU run records its device memory");
-    let planned = bytes("device_memory_bytes");
+    let mut args = vec!["check", "cases/cssrc/202.toml", "--backend", "gpu", "--json"];
+    args.extend_from_slice(TINY);
+    args.extend_from_slice(NARROW);
+    let out = icetank(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let narrow: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let planned = narrow["gpu"]["device_memory_bytes"].as_u64().unwrap();
     assert!(held as f64 >= 0.9 * planned as f64 && held <= 2 * planned + (1 << 20), "{held} held, {planned} planned");
 
     // The same run on the CPU: the same physics, to the rounding of the loads' last digit.
-    let cpu = &reference_tiny().0;
+    let cpu = &tmp("gpu-on-cpu");
+    let out = run_tiny(cpu, NARROW);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let on_cpu: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(cpu.join("summary.json")).unwrap()).unwrap();
     let (a, b) = (on_cpu["ice_load_n"]["mean"].as_f64().unwrap(), summary["ice_load_n"]["mean"].as_f64().unwrap());
@@ -1001,6 +1014,7 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     let mut args =
         vec!["run", "cases/cssrc/202.toml", "--quiet", "--out", killed.to_str().unwrap(), "--checkpoint-every", "0.05"];
     args.extend_from_slice(TINY);
+    args.extend_from_slice(NARROW);
     args.extend_from_slice(&["--backend", "gpu"]);
     let mut child = binary().args(&args).spawn().unwrap();
     let t0 = std::time::Instant::now();
@@ -1017,8 +1031,10 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     if killed.join("summary.json").exists() {
         // A GPU fast enough to finish within the 20 ms the loop above takes to see the checkpoint.
         eprintln!("the GPU run finished before it could be killed; a run stopped after 1500 steps stands in");
-        let out =
-            run_tiny(&switched, &["--backend", "gpu", "--checkpoint-every", "0.05", "--stop-after-steps", "1500"]);
+        let out = run_tiny(
+            &switched,
+            &[NARROW, &["--backend", "gpu", "--checkpoint-every", "0.05", "--stop-after-steps", "1500"]].concat(),
+        );
         assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
     } else {
         // A copy of the killed run, for the CPU to resume below.
@@ -1061,7 +1077,7 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     assert!(
         !tests.is_empty() && tests.iter().all(|t| t["backend"] == "gpu" && t["estimated_s"].as_f64().unwrap() > 0.0)
     );
-    for d in [straight, killed, switched] {
+    for d in [straight, killed, switched, cpu.clone()] {
         let _ = std::fs::remove_dir_all(d);
     }
 }
