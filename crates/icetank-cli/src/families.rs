@@ -123,8 +123,13 @@ pub fn cmd_repeat(a: RepeatArgs) -> CliResult<()> {
         let il = &s.ice_load_n;
         let [lo, hi] = ci_or_nan(il.mean_ci95);
         csv += &format!(
-            "{seed},{:.6},{lo:.6},{hi:.6},{:.6},{:.6},{:.6},{},{:.1}\n",
-            il.mean, il.std, il.max, il.mean_peak, s.bonds.broken, s.wall_s
+            "{seed},{:.6},{lo:.6},{hi:.6},{:.6},{:.6},{},{},{:.1}\n",
+            il.mean,
+            il.std,
+            il.max,
+            optional(il.mean_peak),
+            s.bonds.broken,
+            s.wall_s
         );
     }
     write_file(&out.join("repeat.csv"), &csv)?;
@@ -205,12 +210,12 @@ pub fn cmd_sweep(a: SweepArgs) -> CliResult<()> {
         let il = &s.ice_load_n;
         let [lo, hi] = ci_or_nan(il.mean_ci95);
         csv += &format!(
-            "{v},{:.6},{lo:.6},{hi:.6},{:.6},{:.6},{:.6},{},{:.1}\n",
+            "{v},{:.6},{lo:.6},{hi:.6},{:.6},{:.6},{},{},{:.1}\n",
             il.mean,
             il.std,
             il.max,
-            il.mean_peak,
-            lq.map(|l| format!("{l:.6}")).unwrap_or_default(),
+            optional(il.mean_peak),
+            optional(lq),
             s.wall_s
         );
         points.push((x, il.mean, lo, hi));
@@ -240,6 +245,12 @@ pub fn cmd_sweep(a: SweepArgs) -> CliResult<()> {
 }
 
 /// A 95 % interval, NaN where the window was too short for one.
+/// A value that may be missing (no failure peak in the window, no Lindqvist for a cylinder):
+/// an empty field when it is.
+fn optional(v: Option<f64>) -> String {
+    v.map(|v| format!("{v:.6}")).unwrap_or_default()
+}
+
 fn ci_or_nan(ci: Option<[f64; 2]>) -> [f64; 2] {
     ci.unwrap_or([f64::NAN; 2])
 }

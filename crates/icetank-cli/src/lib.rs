@@ -816,25 +816,25 @@ fn cmd_stats(a: StatsArgs) -> CliResult<()> {
     for (name, s) in &r.load {
         let unit = if name.starts_with('f') { "N" } else { "N·m" };
         println!(
-            "{:<4} {:>12.4} {:>24} {:>12.4} {:>12.4} {:>12.4} {:>12.4} {:>8} {:>10.3}  {unit}",
+            "{:<4} {:>12.4} {:>24} {:>12.4} {:>12.4} {:>12.4} {:>12} {:>8} {:>10.3}  {unit}",
             name,
             s.mean,
             ci(s.mean_ci95),
             s.std,
             s.max,
             s.min,
-            s.mean_peak,
+            s.mean_peak.map_or_else(|| "-".into(), |p| format!("{p:.4}")),
             s.n_peaks,
             s.dominant_frequency_hz
         );
     }
     let il = &r.ice_load_n;
     println!(
-        "ice load (−F_x): mean {:.4} N (95 % interval of the mean {} N), max {:.4} N, mean peak {:.4} N, std {:.4} N",
+        "ice load (−F_x): mean {:.4} N (95 % interval of the mean {} N), max {:.4} N, mean peak {}, std {:.4} N",
         il.mean,
         ci(il.mean_ci95),
         il.max,
-        il.mean_peak,
+        il.mean_peak.map_or_else(|| "none (no failure peak in the window)".into(), |p| format!("{p:.4} N")),
         il.std
     );
     Ok(())

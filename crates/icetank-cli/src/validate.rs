@@ -138,9 +138,8 @@ pub fn cmd_validate(a: ValidateArgs) -> CliResult<()> {
     for (k, p) in planned.iter().enumerate() {
         eprintln!("test {}/{}: {} ({})", k + 1, planned.len(), p.id, p.group);
         let s = run_one(&p.case_path, &p.args, p.dir.clone(), threads, a.quiet)?;
-        let (value, ci) = simulated(&s, p.statistic, p.component).ok_or_else(|| {
-            Failure::Run(format!("{}: the run has no statistics of {}", p.dir.display(), p.component.as_str()))
-        })?;
+        let (value, ci) = simulated(&s, p.statistic, p.component)
+            .map_err(|why| Failure::Run(format!("{}: {why}", p.dir.display())))?;
         rows.push(Row {
             test: p.id.clone(),
             group: p.group.clone(),

@@ -229,12 +229,15 @@ fn a_run_writes_a_directory_a_user_can_open() {
     let kernel = summary["kernel"].as_str().unwrap_or_default();
     assert!(["scalar", "avx2", "avx512"].contains(&kernel), "summary.json names the CPU kernel: {kernel:?}");
     for c in ["fx", "fy", "fz", "mx", "my", "mz"] {
-        for s in ["mean", "std", "max", "min", "mean_peak"] {
+        for s in ["mean", "std", "max", "min"] {
             assert!(summary["load"][c][s].is_number(), "load.{c}.{s}");
         }
+        // The mean of the peaks found, and null (no number standing in) when none is.
+        let s = &summary["load"][c];
+        assert_eq!(s["mean_peak"].is_number(), s["n_peaks"].as_u64().unwrap() > 0, "load.{c}: {s}");
     }
     for s in ["mean", "max", "mean_peak"] {
-        assert!(summary["ice_load_n"][s].is_number());
+        assert!(summary["ice_load_n"][s].is_number(), "ice_load_n.{s}");
     }
     assert!(summary["ice_load_n"]["mean"].as_f64().unwrap() > 0.0, "the ice resists the tow");
     let broken = summary["bonds"]["broken"].as_u64().unwrap();
@@ -860,6 +863,23 @@ fn validate_compares_a_suite_with_a_measured_file_and_reuses_its_runs() {
     dry.extend(["--dry-run", "--json"]);
     let plan: serde_json::Value = serde_json::from_slice(&icetank(&dry).stdout).unwrap();
     assert!(plan["tests"].as_array().unwrap().iter().all(|t| t["state"] == "finished"), "{plan}");
+    // A mean peak the peak rule found none of is refused, saying why, and never stood in for
+    // by another number: the signed F_x of a towed structure has no failure peaks (its ice
+    // load, with them, is −F_x).
+    let mut slow = summary("slow");
+    let fx = &slow["load"]["fx"];
+    assert!(fx["n_peaks"] == 0 && fx["mean_peak"].is_null(), "{fx}");
+    // A run of format 2, which wrote the maximum there, is reused and read the same way.
+    slow["format_version"] = 2.into();
+    slow["load"]["fx"]["mean_peak"] = slow["load"]["fx"]["max"].clone();
+    std::fs::write(d.join("out/slow/summary.json"), serde_json::to_string_pretty(&slow).unwrap()).unwrap();
+    std::fs::write(d.join("measured.csv"), "test,statistic,value,unit,source,component\nslow,mean_peak,-20,N,,fx\n")
+        .unwrap();
+    let none = icetank(&args);
+    let err = String::from_utf8_lossy(&none.stderr);
+    assert_eq!(none.status.code(), Some(1), "{err}");
+    assert!(err.contains("no failure peak of fx") && err.contains("compare `mean` or `max`"), "{err}");
+    assert!(err.contains("finished earlier, reused"), "the format-2 run is reused: {err}");
     // A bad row is refused with its line, before anything runs.
     std::fs::write(d.join("measured.csv"), "test,statistic,value,unit\nslow,mean,20,N\nfast,median,3,N\n").unwrap();
     let bad = icetank(&args);

@@ -149,7 +149,8 @@ pub struct ComponentStats {
     pub std: f64,
     pub max: f64,
     pub min: f64,
-    pub mean_peak: f64,
+    /// The mean of the peaks (one per failure event); null when the peak rule finds none.
+    pub mean_peak: Option<f64>,
     pub n_peaks: usize,
     /// 95 % interval of the mean peak across events.
     pub mean_peak_ci95: Option<[f64; 2]>,
@@ -186,7 +187,8 @@ pub struct IceLoad {
     /// 95 % interval of the mean from the history's autocorrelation (batch means).
     pub mean_ci95: Option<[f64; 2]>,
     pub max: f64,
-    pub mean_peak: f64,
+    /// The mean of the failure peaks; null when the peak rule finds none.
+    pub mean_peak: Option<f64>,
     pub std: f64,
     pub note: String,
 }

@@ -267,8 +267,10 @@ pub struct FullScale {
 const STATUS: &str = "status";
 
 /// Format of a run directory (summary.json and the files beside it). A directory of another
-/// format is never reused by `repeat` or `sweep`: it is run again.
-pub const RUN_FORMAT: u32 = 2;
+/// format is never reused by `repeat` or `sweep`: it is run again, except one of format 2,
+/// which [`Summary::upgraded`] brings to this one.
+/// 3: `mean_peak` is null where the peak rule finds no peak (2 wrote `max` there).
+pub const RUN_FORMAT: u32 = 3;
 
 fn set_status(dir: &Path, s: &str) -> Result<(), IoError> {
     let p = dir.join(STATUS);
@@ -323,6 +325,30 @@ pub enum Previous {
     Resumable,
 }
 
+impl Summary {
+    /// This summary in the current [`RUN_FORMAT`], where it can be brought there without
+    /// running again: format 2 differs only in the mean peak of a signal without peaks, which
+    /// held `max`.
+    pub fn upgraded(mut self) -> Option<Summary> {
+        match self.format_version {
+            RUN_FORMAT => Some(self),
+            2 => {
+                for s in self.load.values_mut() {
+                    if s.n_peaks == 0 {
+                        s.mean_peak = None;
+                    }
+                }
+                if self.ice_load_n.n_peaks == 0 {
+                    self.ice_load_n.mean_peak = None;
+                }
+                self.format_version = RUN_FORMAT;
+                Some(self)
+            }
+            _ => None,
+        }
+    }
+}
+
 /// Looks at `dir` for an earlier run of the same case (same fingerprint in its case.toml):
 /// lets a sweep or repeat that was stopped go on from where it stood.
 pub fn previous_run(dir: &Path, lc: &LoadedCase) -> Option<Previous> {
@@ -336,7 +362,7 @@ pub fn previous_run(dir: &Path, lc: &LoadedCase) -> Option<Previous> {
     if status.starts_with("finished")
         && let Ok(s) = std::fs::read_to_string(dir.join("summary.json"))
         && let Ok(summary) = serde_json::from_str::<Summary>(&s)
-        && summary.format_version == RUN_FORMAT
+        && let Some(summary) = summary.upgraded()
     {
         return Some(Previous::Finished(Box::new(summary)));
     }

@@ -366,28 +366,39 @@ pub fn read_measured(path: &Path) -> Result<Vec<MeasuredRow>, MeasuredError> {
 }
 
 /// The simulated statistic of a run and its 95 % interval where one exists (the mean's from
-/// the autocorrelation, the mean peak's across events).
-pub fn simulated(s: &Summary, statistic: Statistic, component: Component) -> Option<(f64, Option<[f64; 2]>)> {
-    match component {
+/// the autocorrelation, the mean peak's across events); else why the run has none.
+pub fn simulated(s: &Summary, statistic: Statistic, component: Component) -> Result<(f64, Option<[f64; 2]>), String> {
+    let (mean, mean_ci95, mean_peak, mean_peak_ci95, max, std) = match component {
         Component::Ice => {
             let l = &s.ice_load_n;
-            Some(match statistic {
-                Statistic::Mean => (l.mean, l.mean_ci95),
-                Statistic::MeanPeak => (l.mean_peak, l.mean_peak_ci95),
-                Statistic::Max => (l.max, None),
-                Statistic::Std => (l.std, None),
-            })
+            (l.mean, l.mean_ci95, l.mean_peak, l.mean_peak_ci95, l.max, l.std)
         }
         Component::Load(k) => {
-            let c = s.load.get(COMPONENTS[k])?;
-            Some(match statistic {
-                Statistic::Mean => (c.mean, c.mean_ci95),
-                Statistic::MeanPeak => (c.mean_peak, c.mean_peak_ci95),
-                Statistic::Max => (c.max, None),
-                Statistic::Std => (c.std, None),
-            })
+            let c = s
+                .load
+                .get(COMPONENTS[k])
+                .ok_or_else(|| format!("the run has no statistics of {}", component.as_str()))?;
+            (c.mean, c.mean_ci95, c.mean_peak, c.mean_peak_ci95, c.max, c.std)
         }
-    }
+    };
+    Ok(match statistic {
+        Statistic::Mean => (mean, mean_ci95),
+        Statistic::MeanPeak => {
+            let peak = mean_peak.ok_or_else(|| {
+                let [t0, t1] = s.window_s;
+                format!(
+                    "the peak rule `run.peaks = \"{}\"` found no failure peak of {} in the window {t0:.2}–{t1:.2} s, \
+                     so the run has no mean peak: compare `mean` or `max` (`icetank stats` of the run, with --plot, \
+                     shows the load and the peaks found)",
+                    s.peak_rule.name(),
+                    component.as_str()
+                )
+            })?;
+            (peak, mean_peak_ci95)
+        }
+        Statistic::Max => (max, None),
+        Statistic::Std => (std, None),
+    })
 }
 
 /// One test compared.

@@ -65,8 +65,10 @@ pub struct Statistics {
     pub std: Real,
     pub max: Real,
     pub min: Real,
-    /// Mean of the per-cycle maxima (NaN-free: equals `max` when no peak is found).
-    pub mean_peak: Real,
+    /// Mean of the peaks the rule finds (one per failure event); None when it finds none, as
+    /// in a signal that never fails (or one of the wrong sign: F_x of a towed structure is
+    /// negative, its ice load is −F_x).
+    pub mean_peak: Option<Real>,
     pub n_peaks: usize,
     /// 95 % interval of the mean peak across events (Student t); None below two peaks.
     pub mean_peak_ci95: Option<[Real; 2]>,
@@ -98,8 +100,10 @@ pub fn statistics(times: &[Real], values: &[Real], rule: &PeakRule) -> Statistic
     let min = values.iter().cloned().fold(f64::INFINITY, f64::min);
     let peaks = peaks(times, values, rule);
     let heights: Vec<Real> = peaks.iter().map(|&i| values[i]).collect();
-    let mean_peak = if peaks.is_empty() { max } else { heights.iter().sum::<Real>() / peaks.len() as Real };
-    let (mean_peak_ci95, mean_failure_period) = if peaks.len() >= 2 {
+    let mean_peak = (!peaks.is_empty()).then(|| heights.iter().sum::<Real>() / peaks.len() as Real);
+    let (mean_peak_ci95, mean_failure_period) = if let Some(mean_peak) = mean_peak
+        && peaks.len() >= 2
+    {
         let k = peaks.len() as Real;
         let var = heights.iter().map(|h| (h - mean_peak) * (h - mean_peak)).sum::<Real>() / (k - 1.0);
         let half = student_t_975(peaks.len() - 1) * (var / k).sqrt();
@@ -327,7 +331,7 @@ mod tests {
         let s = statistics(&t, &v, &PeakRule::default());
         assert_eq!(s.mean, 3.5);
         assert_eq!(s.std, 0.0);
-        assert_eq!((s.max, s.min, s.mean_peak, s.n_peaks), (3.5, 3.5, 3.5, 0));
+        assert_eq!((s.max, s.min, s.mean_peak, s.n_peaks), (3.5, 3.5, None, 0));
         assert_eq!(s.dominant_frequency, 0.0);
     }
 
@@ -340,7 +344,7 @@ mod tests {
         assert!((s.std - 3.0 / 2f64.sqrt()).abs() < 1e-3);
         assert!((s.dominant_frequency - 2.5).abs() < 0.01);
         assert_eq!(s.n_peaks, 25);
-        assert!((s.mean_peak - 5.0).abs() < 1e-3);
+        assert!((s.mean_peak.unwrap() - 5.0).abs() < 1e-3);
     }
 
     /// A sawtooth whose cycles build up over 0.3–0.5 s and fail at a known peak, with noise.
@@ -371,7 +375,8 @@ mod tests {
             let s = statistics(&t, &v, &PeakRule::default());
             assert_eq!(s.n_peaks, 20, "{rate} Hz");
             let expect = peaks.iter().sum::<Real>() / 20.0;
-            assert!((s.mean_peak - expect).abs() < 0.2, "{rate} Hz: mean peak {} vs {expect}", s.mean_peak);
+            let mean_peak = s.mean_peak.expect("the sawtooth fails");
+            assert!((mean_peak - expect).abs() < 0.2, "{rate} Hz: mean peak {mean_peak} vs {expect}");
             let [lo, hi] = s.mean_peak_ci95.unwrap();
             assert!(lo < expect && expect < hi);
             let period = s.mean_failure_period.unwrap();
@@ -393,7 +398,7 @@ mod tests {
         let t = uniform(v.len(), rate);
         let s = statistics(&t, &v, &PeakRule::default());
         assert_eq!(s.n_peaks, 10);
-        assert!((s.mean_peak - 10.0).abs() < 1e-9);
+        assert!((s.mean_peak.unwrap() - 10.0).abs() < 1e-9);
         let old = statistics(&t, &v, &PeakRule::prominence());
         assert!(old.n_peaks > 10, "the prominence rule counts the secondary maxima ({})", old.n_peaks);
     }
@@ -415,7 +420,7 @@ mod tests {
         assert!(mean < 6.0, "the bump is above the mean ({mean})");
         let s = statistics(&t, &v, &PeakRule::default());
         assert_eq!(s.n_peaks, 5);
-        assert!((s.mean_peak - 10.0).abs() < 1e-9);
+        assert!((s.mean_peak.unwrap() - 10.0).abs() < 1e-9);
     }
 
     #[test]
@@ -440,7 +445,8 @@ mod tests {
         let s = statistics(&t, &v, &PeakRule::prominence());
         assert_eq!(s.n_peaks, 20, "one peak per cycle");
         let expect = peaks.iter().sum::<Real>() / 20.0;
-        assert!((s.mean_peak - expect).abs() < 0.25, "mean peak {} vs {}", s.mean_peak, expect);
+        let mean_peak = s.mean_peak.expect("the sawtooth fails");
+        assert!((mean_peak - expect).abs() < 0.25, "mean peak {mean_peak} vs {expect}");
         assert!((s.dominant_frequency - 2.0).abs() < 0.05);
         assert!((s.mean - expect / 2.0).abs() < 0.1);
     }
