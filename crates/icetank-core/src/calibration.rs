@@ -100,6 +100,11 @@ pub struct TestResult {
     pub width: Real,
     pub elements: usize,
     pub steps: u64,
+    /// The tool's speed, m/s: the specimen's `speed` in three-point bending and compression,
+    /// the speed that broke the in-situ cantilever in about its `loading_time`. (0 in a
+    /// result stored before it was recorded.)
+    #[serde(default)]
+    pub tool_speed: Real,
 }
 
 fn world_for(bonds: BondParameters) -> World {
@@ -250,6 +255,7 @@ pub fn three_point_bending_curve(
         width: b,
         elements: w.particles.len(),
         steps: w.steps,
+        tool_speed: s.speed,
     };
     Ok((result, hist))
 }
@@ -312,6 +318,7 @@ pub fn uniaxial_compression_curve(
         width,
         elements: w.particles.len(),
         steps: w.steps,
+        tool_speed: s.speed,
     };
     Ok((result, hist))
 }
@@ -396,12 +403,24 @@ pub fn in_situ_cantilever(
     loading: Loading,
     water: bool,
 ) -> Result<(TestResult, Vec<(Real, Real)>), EngineError> {
+    in_situ_cantilever_from(bonds, s, loading, water, None)
+}
+
+/// [`in_situ_cantilever`], trying `speed` first where one is given (m/s, that of an earlier
+/// test of the same beam, scaled to these bonds by [`speed_for`]).
+fn in_situ_cantilever_from(
+    bonds: BondParameters,
+    s: &Specimen,
+    loading: Loading,
+    water: bool,
+    speed: Option<Real>,
+) -> Result<(TestResult, Vec<(Real, Real)>), EngineError> {
     // A first run at the speed of the elastic estimate; the lattice is softer and stronger than
     // that estimate, so the speed is rescaled once to break the beam in `loading_time`.
     let h = s.thickness();
     let length = s.cantilever_ratio * h;
     let w_fail = 2.0 * bonds.normal_strength * length * length / (3.0 * bonds.modulus * h);
-    let mut speed = w_fail / s.loading_time;
+    let mut speed = speed.filter(|v| *v > 0.0).unwrap_or(w_fail / s.loading_time);
     for _ in 0..3 {
         let (result, hist) = cantilever_at(bonds, s, loading, water, speed)?;
         let peak_travel = hist.iter().fold((0.0, 0.0), |best: (Real, Real), p| if p.1 > best.1 { *p } else { best }).0;
@@ -487,6 +506,7 @@ pub fn cantilever_at(
         width: b,
         elements: w.particles.len(),
         steps: w.steps,
+        tool_speed: speed,
     };
     Ok((result, hist))
 }
@@ -656,10 +676,18 @@ pub fn evaluate(bonds: BondParameters, s: &Specimen, compression: bool, plate: b
     evaluate_reusing(bonds, s, compression, plate, None, &mut |_| {})
 }
 
+/// The tool speed that breaks a cantilever with `bonds` in the time `speed` broke it with
+/// `before`: the deflection at failure goes as σ_b / E_p (w = 2 σ L² / (3 E h) for a beam),
+/// so the speed is scaled by that ratio. An iteration's test then needs one run, where the
+/// elastic estimate's is about three times too slow and takes a second.
+fn speed_for(speed: Real, before: &BondParameters, bonds: &BondParameters) -> Real {
+    speed * (bonds.normal_strength / before.normal_strength) * (before.modulus / bonds.modulus)
+}
+
 /// [`evaluate`], taking the plate test from `earlier` when it ran with the same element
 /// modulus and no bond failed in it: the test then stayed elastic, and the bond strengths,
 /// the only thing that differs, enter the step only through failure, so a rerun would give
-/// the same bits.
+/// the same bits. An in-situ cantilever starts at `earlier`'s speed, scaled ([`speed_for`]).
 fn evaluate_reusing(
     bonds: BondParameters,
     s: &Specimen,
@@ -670,7 +698,10 @@ fn evaluate_reusing(
 ) -> Result<Iteration, EngineError> {
     let bending = match s.method {
         Method::ThreePoint => three_point_bending(bonds, s)?,
-        Method::Cantilever => in_situ_cantilever(bonds, s, Loading::Down, true)?.0,
+        Method::Cantilever => {
+            let first = earlier.map(|e| speed_for(e.bending.tool_speed, &e.bonds, &bonds));
+            in_situ_cantilever_from(bonds, s, Loading::Down, true, first)?.0
+        }
     };
     report(Report::Test { name: s.method.flexural_test(), strength: Some(bending.strength), modulus: bending.modulus });
     let compression = if compression { Some(uniaxial_compression(bonds, s)?) } else { None };
