@@ -244,13 +244,13 @@ pub fn cmd_sweep(a: SweepArgs) -> CliResult<()> {
     Ok(())
 }
 
-/// A 95 % interval, NaN where the window was too short for one.
 /// A value that may be missing (no failure peak in the window, no Lindqvist for a cylinder):
 /// an empty field when it is.
 fn optional(v: Option<f64>) -> String {
     v.map(|v| format!("{v:.6}")).unwrap_or_default()
 }
 
+/// A 95 % interval, NaN where the window was too short for one.
 fn ci_or_nan(ci: Option<[f64; 2]>) -> [f64; 2] {
     ci.unwrap_or([f64::NAN; 2])
 }

@@ -912,9 +912,7 @@ fn validate_against_lindqvist_uses_the_lindqvist_of_each_case() {
 /// installing Mesa's lavapipe).
 /// `check --backend gpu --json` of the tiny case, where a GPU qualifies.
 fn gpu_present() -> Option<Output> {
-    let mut args = vec!["check", "cases/cssrc/202.toml", "--backend", "gpu", "--json"];
-    args.extend_from_slice(TINY);
-    let out = icetank(&args);
+    let out = gpu_check(&[]);
     if out.status.success() {
         return Some(out);
     }
@@ -924,6 +922,14 @@ fn gpu_present() -> Option<Output> {
     }
     eprintln!("GPU test skipped: {why}");
     None
+}
+
+/// `check --backend gpu --json` of the tiny case with `extra` words.
+fn gpu_check(extra: &[&str]) -> Output {
+    let mut args = vec!["check", "cases/cssrc/202.toml", "--backend", "gpu", "--json"];
+    args.extend_from_slice(TINY);
+    args.extend_from_slice(extra);
+    icetank(&args)
 }
 
 #[test]
@@ -1003,10 +1009,7 @@ fn a_gpu_run_writes_every_output_and_a_killed_one_resumes_bit_identically() {
     // What the device held at the end: at least the plan check made of the same case before its
     // first step (buffers grow, and wgpu's own come on top), and not far over it.
     let held = summary["device_memory_bytes"].as_u64().expect("a GPU run records its device memory");
-    let mut args = vec!["check", "cases/cssrc/202.toml", "--backend", "gpu", "--json"];
-    args.extend_from_slice(TINY);
-    args.extend_from_slice(NARROW);
-    let out = icetank(&args);
+    let out = gpu_check(NARROW);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let narrow: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let planned = narrow["gpu"]["device_memory_bytes"].as_u64().unwrap();
