@@ -138,8 +138,13 @@ pub fn cmd_validate(a: ValidateArgs) -> CliResult<()> {
     for (k, p) in planned.iter().enumerate() {
         eprintln!("test {}/{}: {} ({})", k + 1, planned.len(), p.id, p.group);
         let s = run_one(&p.case_path, &p.args, p.dir.clone(), threads, a.quiet)?;
-        let (value, ci) = simulated(&s, p.statistic, p.component)
-            .map_err(|why| Failure::Run(format!("{}: {why}", p.dir.display())))?;
+        let (value, ci, not_comparable) = match simulated(&s, p.statistic, p.component) {
+            Ok((value, ci)) => (Some(value), ci, None),
+            Err(why) => {
+                eprintln!("test {}: not comparable: {why}", p.id);
+                (None, None, Some(why))
+            }
+        };
         rows.push(Row {
             test: p.id.clone(),
             group: p.group.clone(),
@@ -149,6 +154,7 @@ pub fn cmd_validate(a: ValidateArgs) -> CliResult<()> {
             unit: p.component.unit(),
             simulated: value,
             simulated_ci95: ci,
+            not_comparable,
             reference: p.reference.as_ref().map(|r| r.0),
             reference_source: p.reference.as_ref().map(|r| r.1.clone()),
             relative_error: None,
@@ -164,20 +170,22 @@ pub fn cmd_validate(a: ValidateArgs) -> CliResult<()> {
     let points: Vec<ComparedPoint> = v
         .rows
         .iter()
-        .map(|r| ComparedPoint {
-            group: groups.iter().position(|g| *g == r.group).unwrap_or(0),
-            x: r.varied.unwrap_or(f64::NAN),
-            reference: r.reference,
-            simulated: r.simulated,
-            ci95: r.simulated_ci95,
+        .filter_map(|r| {
+            Some(ComparedPoint {
+                group: groups.iter().position(|g| *g == r.group).unwrap_or(0),
+                x: r.varied.unwrap_or(f64::NAN),
+                reference: r.reference,
+                simulated: r.simulated?,
+                ci95: r.simulated_ci95,
+            })
         })
         .collect();
     let axis = axis_label(&v.rows);
     let title = format!("{}{}", suite.name, a.preset.as_ref().map(|p| format!(" ({p})")).unwrap_or_default());
-    if v.rows.iter().any(|r| r.reference.is_some()) {
+    if points.iter().any(|p| p.reference.is_some()) {
         plot_parity(&out.join("parity.png"), &groups, &points, &axis, &title)?;
     }
-    if let Some((_, label)) = &suite.varied {
+    if let Some((_, label)) = suite.varied.as_ref().filter(|_| !points.is_empty()) {
         plot_trends(&out.join("trends.png"), &groups, &points, label, &axis, &title)?;
     }
     print!("{}", table(&v));
@@ -187,6 +195,18 @@ pub fn cmd_validate(a: ValidateArgs) -> CliResult<()> {
     crate::output::run_dir(&out);
     eprintln!("{} tests in {}", v.rows.len(), human_duration(started.elapsed().as_secs_f64()));
     println!("{}", v.summary_line());
+    // Every output is written; a test the statistic does not exist for still fails the command.
+    let missing: Vec<String> =
+        v.rows.iter().filter_map(|r| Some(format!("{}: {}", r.test, r.not_comparable.as_ref()?))).collect();
+    if !missing.is_empty() {
+        return Err(Failure::Run(format!(
+            "{} of {} tests not comparable (listed in {}): {}",
+            missing.len(),
+            v.rows.len(),
+            out.join("validation.md").display(),
+            missing.join("; ")
+        )));
+    }
     Ok(())
 }
 
@@ -245,12 +265,12 @@ fn table(v: &icetank_io::validation::Validation) -> String {
     );
     for r in &v.rows {
         out += &format!(
-            "{:<10} {:<24} {:>10} {:<10} {:>12.3} {:>24} {:>12} {:>9}\n",
+            "{:<10} {:<24} {:>10} {:<10} {:>12} {:>24} {:>12} {:>9}\n",
             r.test,
             r.group,
             r.varied.map(|x| format!("{x}")).unwrap_or_default(),
             r.statistic.as_str(),
-            r.simulated,
+            r.simulated.map(|x| format!("{x:.3}")).unwrap_or_else(|| "not comparable".into()),
             r.simulated_ci95.map(|c| format!("[{:.3}, {:.3}]", c[0], c[1])).unwrap_or_else(|| "–".into()),
             r.reference.map(|x| format!("{x:.3}")).unwrap_or_else(|| "–".into()),
             r.relative_error.map(|e| format!("{:+.1} %", 100.0 * e)).unwrap_or_else(|| "–".into()),

@@ -863,9 +863,10 @@ fn validate_compares_a_suite_with_a_measured_file_and_reuses_its_runs() {
     dry.extend(["--dry-run", "--json"]);
     let plan: serde_json::Value = serde_json::from_slice(&icetank(&dry).stdout).unwrap();
     assert!(plan["tests"].as_array().unwrap().iter().all(|t| t["state"] == "finished"), "{plan}");
-    // A mean peak the peak rule found none of is refused, saying why, and never stood in for
-    // by another number: the signed F_x of a towed structure has no failure peaks (its ice
-    // load, with them, is −F_x).
+    // A mean peak the peak rule found none of is listed as not comparable, saying why, and
+    // never stood in for by another number; the other tests are still reported, and the
+    // command fails. The signed F_x of a towed structure has no failure peaks (its ice load,
+    // with them, is −F_x).
     let mut slow = summary("slow");
     let fx = &slow["load"]["fx"];
     assert!(fx["n_peaks"] == 0 && fx["mean_peak"].is_null(), "{fx}");
@@ -878,8 +879,18 @@ fn validate_compares_a_suite_with_a_measured_file_and_reuses_its_runs() {
     let none = icetank(&args);
     let err = String::from_utf8_lossy(&none.stderr);
     assert_eq!(none.status.code(), Some(1), "{err}");
+    assert!(err.contains("1 of 2 tests not comparable"), "{err}");
     assert!(err.contains("no failure peak of fx") && err.contains("compare `mean` or `max`"), "{err}");
-    assert!(err.contains("finished earlier, reused"), "the format-2 run is reused: {err}");
+    assert_eq!(err.matches("finished earlier, reused").count(), 2, "the format-2 run is reused: {err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("out/validation.json")).unwrap()).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert!(rows[0]["simulated"].is_null() && rows[0]["relative_error"].is_null(), "{v}");
+    assert!(rows[0]["not_comparable"].as_str().unwrap().contains("no failure peak of fx"), "{v}");
+    assert_eq!(rows[1]["simulated"].as_f64(), summary("fast")["ice_load_n"]["mean"].as_f64(), "{v}");
+    let md = std::fs::read_to_string(d.join("out/validation.md")).unwrap();
+    assert!(md.contains("Not comparable: slow: the peak rule"), "{md}");
+    assert!(String::from_utf8_lossy(&none.stdout).lines().last().unwrap().ends_with("1 not comparable (slow)"));
     // A bad row is refused with its line, before anything runs.
     std::fs::write(d.join("measured.csv"), "test,statistic,value,unit\nslow,mean,20,N\nfast,median,3,N\n").unwrap();
     let bad = icetank(&args);

@@ -411,8 +411,12 @@ pub struct Row {
     pub statistic: Statistic,
     pub component: Component,
     pub unit: &'static str,
-    pub simulated: f64,
+    /// The run's statistic; `None` where the run has none ([`Row::not_comparable`] says why).
+    pub simulated: Option<f64>,
     pub simulated_ci95: Option<[f64; 2]>,
+    /// Why the run has no value of the statistic (e.g. no failure peak for a mean peak): the
+    /// test is listed and left out of the means.
+    pub not_comparable: Option<String>,
     pub reference: Option<f64>,
     /// Where the reference came from (the measured file's line and source, or "Lindqvist").
     pub reference_source: Option<String>,
@@ -430,9 +434,10 @@ pub struct Group {
     pub compared: usize,
     /// Mean of |relative error| over the compared tests.
     pub mean_abs_error: Option<f64>,
-    /// The spread of the simulated statistic across the group's tests (e.g. ice fields).
-    pub simulated_mean: f64,
-    pub simulated_std: f64,
+    /// The spread of the simulated statistic across the group's tests that have one (e.g. ice
+    /// fields); `None` where none has.
+    pub simulated_mean: Option<f64>,
+    pub simulated_std: Option<f64>,
     /// Student-t 95 % interval of the mean across the group's tests (two tests or more).
     pub simulated_mean_ci95: Option<[f64; 2]>,
 }
@@ -465,7 +470,7 @@ pub fn compare(
     warnings: Vec<String>,
 ) -> Validation {
     for r in rows.iter_mut() {
-        r.relative_error = r.reference.filter(|v| *v != 0.0).map(|v| (r.simulated - v) / v);
+        r.relative_error = r.simulated.zip(r.reference.filter(|v| *v != 0.0)).map(|(s, v)| (s - v) / v);
     }
     let mut names: Vec<String> = Vec::new();
     for r in &rows {
@@ -478,18 +483,19 @@ pub fn compare(
         .map(|g| {
             let members: Vec<&Row> = rows.iter().filter(|r| r.group == g).collect();
             let errors: Vec<f64> = members.iter().filter_map(|r| r.relative_error).map(f64::abs).collect();
-            let sims: Vec<f64> = members.iter().map(|r| r.simulated).collect();
-            let m = mean(&sims);
+            let sims: Vec<f64> = members.iter().filter_map(|r| r.simulated).collect();
             let n = sims.len();
-            let sd =
-                if n > 1 { (sims.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() } else { 0.0 };
-            let ci = (n > 1).then(|| {
+            let m = (n > 0).then(|| mean(&sims));
+            let sd = m.map(|m| {
+                if n > 1 { (sims.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() } else { 0.0 }
+            });
+            let ci = m.zip(sd).filter(|_| n > 1).map(|(m, sd)| {
                 let half = student_t_975(n - 1) * sd / (n as f64).sqrt();
                 [m - half, m + half]
             });
             Group {
                 group: g,
-                tests: n,
+                tests: members.len(),
                 compared: errors.len(),
                 mean_abs_error: (!errors.is_empty()).then(|| mean(&errors)),
                 simulated_mean: m,
@@ -513,10 +519,17 @@ pub fn compare(
 
 impl Validation {
     /// The line a script reads: `12 tests: mean |error| 14.2 % (cylinder 11.0 %, plate 19.8 %)`;
-    /// without references, the spread of each group.
+    /// without references, the spread of each group; and the tests that were not comparable.
     pub fn summary_line(&self) -> String {
         let n = self.rows.len();
         let tests = if n == 1 { "1 test".to_string() } else { format!("{n} tests") };
+        let missing: Vec<&str> =
+            self.rows.iter().filter(|r| r.not_comparable.is_some()).map(|r| r.test.as_str()).collect();
+        let not_comparable = if missing.is_empty() {
+            String::new()
+        } else {
+            format!("; {} not comparable ({})", missing.len(), missing.join(", "))
+        };
         match self.mean_abs_error {
             Some(e) => {
                 let parts: Vec<String> = self
@@ -526,7 +539,7 @@ impl Validation {
                     .collect();
                 let compared = self.rows.iter().filter(|r| r.relative_error.is_some()).count();
                 let of = if compared < n { format!(" ({compared} with a reference)") } else { String::new() };
-                format!("{tests}{of}: mean |error| {:.1} % ({})", 100.0 * e, parts.join(", "))
+                format!("{tests}{of}: mean |error| {:.1} % ({}){not_comparable}", 100.0 * e, parts.join(", "))
             }
             None => {
                 let parts: Vec<String> = self
@@ -534,18 +547,21 @@ impl Validation {
                     .iter()
                     .map(|g| {
                         let unit = self.rows.iter().find(|r| r.group == g.group).map_or("N", |r| r.unit);
-                        let spread = if g.simulated_mean != 0.0 {
-                            100.0 * g.simulated_std / g.simulated_mean.abs()
-                        } else {
-                            0.0
-                        };
-                        format!(
-                            "{}: {:.4} {unit}, std {:.4} {unit} ({spread:.1} %) across {}",
-                            g.group, g.simulated_mean, g.simulated_std, g.tests
-                        )
+                        match g.simulated_mean.zip(g.simulated_std) {
+                            Some((m, sd)) => {
+                                let spread = if m != 0.0 { 100.0 * sd / m.abs() } else { 0.0 };
+                                let with = self.rows.iter().filter(|r| r.group == g.group && r.simulated.is_some());
+                                format!(
+                                    "{}: {m:.4} {unit}, std {sd:.4} {unit} ({spread:.1} %) across {}",
+                                    g.group,
+                                    with.count()
+                                )
+                            }
+                            None => format!("{}: no value", g.group),
+                        }
                     })
                     .collect();
-                format!("{tests}: no reference; {}", parts.join("; "))
+                format!("{tests}: no reference; {}{not_comparable}", parts.join("; "))
             }
         }
     }
@@ -554,37 +570,38 @@ impl Validation {
         let f = |v: Option<f64>| v.map(|x| format!("{x:.6}")).unwrap_or_default();
         let mut out = String::from(
             "test,group,varied,statistic,component,unit,simulated,simulated_ci95_lo,simulated_ci95_hi,reference,\
-             relative_error,reference_source,run\n",
+             relative_error,reference_source,run,not_comparable\n",
         );
         for r in &self.rows {
             out += &format!(
-                "{},{},{},{},{},{},{:.6},{},{},{},{},{},{}\n",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
                 csv_field(&r.test),
                 csv_field(&r.group),
                 f(r.varied),
                 r.statistic.as_str(),
                 r.component.as_str(),
                 r.unit,
-                r.simulated,
+                f(r.simulated),
                 f(r.simulated_ci95.map(|c| c[0])),
                 f(r.simulated_ci95.map(|c| c[1])),
                 f(r.reference),
                 f(r.relative_error),
                 csv_field(r.reference_source.as_deref().unwrap_or("")),
                 csv_field(&r.run.display().to_string()),
+                csv_field(r.not_comparable.as_deref().unwrap_or("")),
             );
         }
         out += "\n# mean |relative error| per group and overall\ngroup,tests,compared,mean_abs_relative_error,\
                 simulated_mean,simulated_std\n";
         for g in &self.groups {
             out += &format!(
-                "{},{},{},{},{:.6},{:.6}\n",
+                "{},{},{},{},{},{}\n",
                 csv_field(&g.group),
                 g.tests,
                 g.compared,
                 f(g.mean_abs_error),
-                g.simulated_mean,
-                g.simulated_std
+                f(g.simulated_mean),
+                f(g.simulated_std)
             );
         }
         let compared = self.rows.iter().filter(|r| r.relative_error.is_some()).count();
@@ -593,6 +610,7 @@ impl Validation {
     }
 
     pub fn to_markdown(&self) -> String {
+        let dash = |v: Option<f64>| v.map(|x| format!("{x:.2}")).unwrap_or_else(|| "–".into());
         let pct = |v: Option<f64>| v.map(|x| format!("{:+.1} %", 100.0 * x)).unwrap_or_else(|| "–".into());
         let mut out = format!(
             "# Validation: {}{}\n\nReference: {}. Statistics over each run's window (docs/validation.md); 95 % \
@@ -609,12 +627,11 @@ impl Validation {
                 c => format!("{} of {}", r.statistic.describe(), c.as_str()),
             };
             out += &format!(
-                "| {} | {} | {} | {what} | {:.2} {} | {} | {} | {} |\n",
+                "| {} | {} | {} | {what} | {} | {} | {} | {} |\n",
                 r.test,
                 r.group,
                 r.varied.map(|v| format!("{v}")).unwrap_or_else(|| "–".into()),
-                r.simulated,
-                r.unit,
+                r.simulated.map(|v| format!("{v:.2} {}", r.unit)).unwrap_or_else(|| "not comparable".into()),
                 r.simulated_ci95.map(|c| format!("{:.2}–{:.2}", c[0], c[1])).unwrap_or_else(|| "–".into()),
                 r.reference.map(|v| format!("{v:.2} {}", r.unit)).unwrap_or_else(|| "–".into()),
                 pct(r.relative_error),
@@ -624,16 +641,21 @@ impl Validation {
         out += "|---|---|---|---|---|---|\n";
         for g in &self.groups {
             out += &format!(
-                "| {} | {} | {} | {:.2} | {:.2} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} |\n",
                 g.group,
                 g.tests,
                 g.mean_abs_error.map(|e| format!("{:.1} %", 100.0 * e)).unwrap_or_else(|| "–".into()),
-                g.simulated_mean,
-                g.simulated_std,
+                dash(g.simulated_mean),
+                dash(g.simulated_std),
                 g.simulated_mean_ci95.map(|c| format!("{:.2}–{:.2}", c[0], c[1])).unwrap_or_else(|| "–".into()),
             );
         }
         out += &format!("\n{}\n", self.summary_line());
+        for r in &self.rows {
+            if let Some(why) = &r.not_comparable {
+                out += &format!("\nNot comparable: {}: {why}\n", r.test);
+            }
+        }
         for w in &self.warnings {
             out += &format!("\nWarning: {w}\n");
         }
@@ -658,8 +680,9 @@ mod tests {
             statistic: Statistic::Mean,
             component: Component::Ice,
             unit: "N",
-            simulated: sim,
+            simulated: Some(sim),
             simulated_ci95: None,
+            not_comparable: None,
             reference,
             reference_source: None,
             relative_error: None,
@@ -695,12 +718,40 @@ mod tests {
     }
 
     #[test]
+    fn a_test_without_the_statistic_is_listed_and_left_out_of_the_means() {
+        let mut none = row("e", "plate", 0.0, Some(25.0));
+        none.simulated = None;
+        none.not_comparable = Some("no failure peak".into());
+        let rows = vec![row("a", "cylinder", 110.0, Some(100.0)), row("c", "plate", 21.0, Some(20.0)), none];
+        let v = compare("synthetic", None, "measured".into(), rows, vec![]);
+        assert_eq!(v.rows[2].relative_error, None);
+        let plate = &v.groups[1];
+        assert_eq!((plate.tests, plate.compared, plate.simulated_mean), (2, 1, Some(21.0)));
+        assert!((v.mean_abs_error.unwrap() - 0.075).abs() < 1e-15);
+        assert_eq!(
+            v.summary_line(),
+            "3 tests (2 with a reference): mean |error| 7.5 % (cylinder 10.0 %, plate 5.0 %); 1 not comparable (e)"
+        );
+        assert!(v.to_csv().contains("e,plate,,mean,ice,N,,,,25.000000,,,,no failure peak\n"), "{}", v.to_csv());
+        let md = v.to_markdown();
+        assert!(md.contains("| e | plate | – | mean | not comparable | – | 25.00 N | – |"), "{md}");
+        assert!(md.contains("Not comparable: e: no failure peak"), "{md}");
+        // A group of which no test has the statistic has no mean.
+        let mut only = row("e", "plate", 0.0, None);
+        only.simulated = None;
+        only.not_comparable = Some("no failure peak".into());
+        let v = compare("fields", None, "none".into(), vec![only], vec![]);
+        assert_eq!((v.groups[0].simulated_mean, v.groups[0].simulated_std), (None, None));
+        assert_eq!(v.summary_line(), "1 test: no reference; plate: no value; 1 not comparable (e)");
+    }
+
+    #[test]
     fn without_a_reference_the_spread_across_runs_is_reported() {
         let rows =
             vec![row("s1", "broken", 40.0, None), row("s2", "broken", 44.0, None), row("s3", "broken", 48.0, None)];
         let v = compare("fields", None, "none".into(), rows, vec![]);
         let g = &v.groups[0];
-        assert_eq!((g.simulated_mean, g.simulated_std), (44.0, 4.0));
+        assert_eq!((g.simulated_mean, g.simulated_std), (Some(44.0), Some(4.0)));
         let ci = g.simulated_mean_ci95.unwrap();
         // t(2) = 4.303: 44 ± 4.303 · 4/√3.
         assert!(((ci[1] - 44.0) / (4.302_652_729_911_275 * 4.0 / 3f64.sqrt()) - 1.0).abs() < 1e-3, "{ci:?}");
