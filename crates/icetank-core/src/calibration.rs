@@ -105,6 +105,11 @@ pub struct TestResult {
     /// result stored before it was recorded.)
     #[serde(default)]
     pub tool_speed: Real,
+    /// The tool's travel when the specimen came apart (the cantilever's tip from its root
+    /// sheet, the beam's ends from each other), m; 0 where it did not (compression) or in a
+    /// result stored before it was recorded.
+    #[serde(default)]
+    pub failure_travel: Real,
 }
 
 fn world_for(bonds: BondParameters) -> World {
@@ -119,38 +124,81 @@ fn world_for(bonds: BondParameters) -> World {
     World::new(params, bonds, material)
 }
 
+/// A test's history: (tool travel, m; force on the tool along the loading direction, N).
+pub type Curve = Vec<(Real, Real)>;
+
 /// Runs the loading until the specimen has failed; returns the history of (tool displacement,
-/// force on the tool along the loading direction). Failed: bonds have broken and the force has
-/// stayed below 40 % of its peak while the tool moved a further quarter of its travel at the
-/// peak. (A momentary dip — a bond breaking under the tool, ringing — is not a failure: the
-/// loading to the peak lasts many periods of the specimen, so a quarter of it outlasts them.)
-pub fn load_until_failure(w: &mut World, axis: Vec3, max_travel: Real) -> Result<Vec<(Real, Real)>, EngineError> {
+/// force on the tool along the loading direction), and the travel at which the specimen came
+/// apart where it did. Failed: the specimen has come apart between
+/// the two groups of elements `pieces` names (slots: a beam's tip and its clamped root, its
+/// ends over the two supports), the history ending with the sample that found it so; or bonds
+/// have broken and the force has stayed below 40 % of its peak while the tool moved a further
+/// quarter of its travel at the peak. (A momentary dip — a bond breaking under the tool,
+/// ringing — is not a failure: the loading to the peak lasts many periods of the specimen, so a
+/// quarter of it outlasts them.) What the tool feels after the pieces part is no longer the
+/// specimen's strength: a broken beam pressed on levers its broken face against the sheet it
+/// came from and jams there, for forces up to twice its failure load (the in-situ cantilever
+/// at 2 layers), which a basin's test does not count either.
+pub fn load_until_failure(
+    w: &mut World,
+    axis: Vec3,
+    max_travel: Real,
+    pieces: Option<(&[usize], &[usize])>,
+) -> Result<(Curve, Option<Real>), EngineError> {
     let mut history = Vec::new();
     let mut peak: (Real, Real) = (0.0, 0.0);
     let mut low_since: Option<Real> = None;
     let start = w.structures[0].position;
     // Failures count from the start of the loading (a floating specimen may crack settling).
     let broken_before = w.broken;
+    let mut broken_checked = w.broken;
     loop {
         w.run_steps(10)?;
         let travel = (w.structures[0].position - start).dot(axis);
         let f = -w.structures[0].load.force.dot(axis);
         history.push((travel, f));
+        if let Some((a, b)) = pieces.filter(|_| w.broken > broken_checked) {
+            broken_checked = w.broken;
+            if !joined(w, a, b) {
+                return Ok((history, Some(travel)));
+            }
+        }
         if f > peak.1 {
             peak = (travel, f);
         }
         if w.broken > broken_before && f < 0.4 * peak.1 {
             let since = *low_since.get_or_insert(travel);
             if travel - since >= 0.25 * peak.0 {
-                return Ok(history);
+                return Ok((history, None));
             }
         } else {
             low_since = None;
         }
         if travel > max_travel {
-            return Ok(history);
+            return Ok((history, None));
         }
     }
+}
+
+/// Whether intact bonds still join some element of `a` to some element of `b` (slots).
+/// A union–find over the bonds, written here: the specimens hold at most a few thousand
+/// elements, and it runs only at a sample after a bond broke.
+fn joined(w: &World, a: &[usize], b: &[usize]) -> bool {
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    let mut parent: Vec<usize> = (0..w.particles.len()).collect();
+    let bonds = &w.bonds;
+    for k in (0..bonds.len()).filter(|&k| bonds.intact[k]) {
+        let (x, y) = (root(&mut parent, bonds.a[k] as usize), root(&mut parent, bonds.b[k] as usize));
+        parent[x] = y;
+    }
+    let roots: std::collections::BTreeSet<usize> = a.iter().map(|&i| root(&mut parent, i)).collect();
+    b.iter().any(|&j| roots.contains(&root(&mut parent, j)))
 }
 
 /// The force of a (travel, force) history averaged over `window` samples centred on each
@@ -245,7 +293,12 @@ pub fn three_point_bending_curve(
     w.params.dt = 0.2 * w.critical_time_step();
     w.params.background_damping = quasi_static_damping(&w, span);
     let b = effective_width(&w.particles.positions, s.radius, s.layers, -0.5 * span, 0.5 * span);
-    let hist = load_until_failure(&mut w, -Vec3::Z, 0.2 * span)?;
+    // The beam has failed when its ends over the supports are no longer joined.
+    let end = |outside: &dyn Fn(Real) -> bool| -> Vec<usize> {
+        (0..w.particles.len()).filter(|&i| outside(w.particles.positions[i].x)).collect()
+    };
+    let (left, right) = (end(&|x| x <= -0.5 * span), end(&|x| x >= 0.5 * span));
+    let (hist, parted) = load_until_failure(&mut w, -Vec3::Z, 0.2 * span, Some((&left, &right)))?;
     let peak = hist.iter().map(|p| p.1).fold(0.0, Real::max);
     let k = elastic_slope(&hist, peak);
     let result = TestResult {
@@ -256,6 +309,7 @@ pub fn three_point_bending_curve(
         elements: w.particles.len(),
         steps: w.steps,
         tool_speed: s.speed,
+        failure_travel: parted.unwrap_or(0.0),
     };
     Ok((result, hist))
 }
@@ -307,7 +361,7 @@ pub fn uniaxial_compression_curve(
     w.params.background_damping = quasi_static_damping(&w, length);
     let width =
         effective_width(&w.particles.positions, s.radius, s.layers, x_lo + 2.0 * s.radius, x_hi - 2.0 * s.radius);
-    let hist = load_until_failure(&mut w, -Vec3::X, 0.1 * length)?;
+    let (hist, _) = load_until_failure(&mut w, -Vec3::X, 0.1 * length, None)?;
     let peak = hist.iter().map(|p| p.1).fold(0.0, Real::max);
     let k = elastic_slope(&hist, peak);
     let area = width * h;
@@ -319,6 +373,7 @@ pub fn uniaxial_compression_curve(
         elements: w.particles.len(),
         steps: w.steps,
         tool_speed: s.speed,
+        failure_travel: 0.0,
     };
     Ok((result, hist))
 }
@@ -423,8 +478,10 @@ fn in_situ_cantilever_from(
     let mut speed = speed.filter(|v| *v > 0.0).unwrap_or(w_fail / s.loading_time);
     for _ in 0..3 {
         let (result, hist) = cantilever_at(bonds, s, loading, water, speed)?;
+        // The time to failure: to the tip's parting from the root, else to the peak.
         let peak_travel = hist.iter().fold((0.0, 0.0), |best: (Real, Real), p| if p.1 > best.1 { *p } else { best }).0;
-        let took = peak_travel / speed;
+        let travel = if result.failure_travel > 0.0 { result.failure_travel } else { peak_travel };
+        let took = travel / speed;
         if (took / s.loading_time - 1.0).abs() <= 0.25 || took <= 0.0 {
             return Ok((result, hist));
         }
@@ -470,11 +527,11 @@ pub fn cantilever_at(
     let r = s.radius;
     let tool_r = 0.25 * h;
     let (z, dir) = match loading {
-        Loading::Down => (bottom + h + tool_r + 0.1 * r, -Vec3::Z),
-        Loading::Up => (bottom - tool_r - 0.1 * r, Vec3::Z),
+        Loading::Down => (bottom + h + tool_r + 0.02 * r, -Vec3::Z),
+        Loading::Up => (bottom - tool_r - 0.02 * r, Vec3::Z),
     };
     let start = if water { IN_SITU_SETTLE } else { 0.0 };
-    let motion = Motion::Tow { velocity: dir * speed, start, ramp: 0.01 };
+    let motion = Motion::Tow { velocity: dir * speed, start, ramp: 0.1 * s.loading_time };
     w.structures.push(Structure::new(
         "tool",
         roller_along_y(tool_r, 0.6 * s.width_ratio * h + r),
@@ -489,7 +546,12 @@ pub fn cantilever_at(
         // In air nothing but the bonds' dashpots calms the beam: as the tests in air do.
         w.params.background_damping = quasi_static_damping(&w, length);
     }
-    let hist = load_until_failure(&mut w, dir, 3.0 * speed * s.loading_time + 0.5 * h)?;
+    // The beam has failed when its tip is no longer joined to the clamped sheet.
+    let tip: Vec<usize> = (0..w.particles.len()).filter(|&i| w.particles.positions[i].x >= length - r).collect();
+    let clamped: Vec<usize> =
+        (0..w.particles.len()).filter(|&i| w.particles.kinds[i] == crate::particles::ParticleKind::Clamped).collect();
+    let (hist, parted) =
+        load_until_failure(&mut w, dir, 3.0 * speed * s.loading_time + 0.5 * h, Some((&tip, &clamped)))?;
     // The tool rattles on the tip once bonds fail (the beam rings, the tip leaves the tool and
     // is struck again): single samples then peak at several times the beam's load. A load cell
     // sees the force averaged over its response time; the peak is taken of the force averaged
@@ -507,6 +569,7 @@ pub fn cantilever_at(
         elements: w.particles.len(),
         steps: w.steps,
         tool_speed: speed,
+        failure_travel: parted.unwrap_or(0.0),
     };
     Ok((result, hist))
 }
@@ -742,7 +805,9 @@ pub enum Report<'a> {
 
 /// Iterates the bond strengths (and E_p when a modulus is asked for) until the virtual tests
 /// hit the targets within `tolerance` (relative). The strengths of a quasi-static test scale
-/// linearly with the bond strength, so each step is a secant update through the origin.
+/// about linearly with the bond strength, so a step is a secant update through the origin
+/// until two tests bracket the target, and false position inside the bracket from then on
+/// ([`next_strength`]).
 /// With both strengths given, σ_b^n follows σ_f and σ_b^s follows σ_c; with one of them,
 /// σ_b^n = σ_b^s follow it together; E_p ← E_p E_target / E (bending slope).
 pub fn calibrate(
@@ -800,18 +865,46 @@ pub fn calibrate_reporting(
         {
             bonds.modulus *= e / it.modulus();
         }
-        let ratio = |(got, want): (Real, Real)| want / got.max(1e-9);
-        match (flexural, compressive) {
+        // The iterations whose tests ran with the element modulus the next one will have.
+        let alike: Vec<&Iteration> = iterations.iter().filter(|i| i.bonds.modulus == bonds.modulus).collect();
+        let flexural_points: Vec<(Real, Real)> =
+            alike.iter().map(|i| (i.bonds.normal_strength, i.bending.strength)).collect();
+        let compressive_points: Vec<(Real, Real)> =
+            alike.iter().filter_map(|i| Some((i.bonds.shear_strength, i.compression?.strength))).collect();
+        match (t.flexural, t.compressive) {
             (Some(f), Some(c)) => {
-                bonds.normal_strength *= ratio(f);
-                bonds.shear_strength *= ratio(c);
+                bonds.normal_strength = next_strength(&flexural_points, bonds.normal_strength, it.bending.strength, f);
+                let got = it.compression.map_or(c, |r| r.strength);
+                bonds.shear_strength = next_strength(&compressive_points, bonds.shear_strength, got, c);
             }
-            (Some(one), None) | (None, Some(one)) => {
-                bonds.normal_strength *= ratio(one);
+            (Some(f), None) => {
+                bonds.normal_strength = next_strength(&flexural_points, bonds.normal_strength, it.bending.strength, f);
+                bonds.shear_strength = bonds.normal_strength;
+            }
+            (None, Some(c)) => {
+                let got = it.compression.map_or(c, |r| r.strength);
+                bonds.normal_strength = next_strength(&compressive_points, bonds.normal_strength, got, c);
                 bonds.shear_strength = bonds.normal_strength;
             }
             (None, None) => unreachable!("asserted above"),
         }
+    }
+}
+
+/// The next bond strength for a target strength `want`, from the last one `now` (which gave
+/// `got`) and the (bond strength, measured strength) `points` of the tests at the same element
+/// modulus. Where two of them bracket the target, by false position between the closest pair:
+/// a virtual test scatters by a few per cent from one bond strength to the next (the failure
+/// sequence changes), and its strength is not quite proportional to the bonds' (the water's
+/// restoring force in the in-situ cantilever), so the secant through the origin can step over
+/// the target and back for ever; within a bracket the steps stay inside it. Without one, the
+/// secant through the origin, as a quasi-static test's strength scales with the bonds'.
+fn next_strength(points: &[(Real, Real)], now: Real, got: Real, want: Real) -> Real {
+    let below = points.iter().filter(|p| p.1 < want).max_by(|a, b| a.0.total_cmp(&b.0));
+    let above = points.iter().filter(|p| p.1 >= want).min_by(|a, b| a.0.total_cmp(&b.0));
+    match (below, above) {
+        (Some(lo), Some(hi)) if hi.0 > lo.0 => lo.0 + (want - lo.1) * (hi.0 - lo.0) / (hi.1 - lo.1),
+        _ => now * want / got.max(1e-9),
     }
 }
 
@@ -833,6 +926,35 @@ mod tests {
 
     fn small() -> Specimen {
         Specimen { span_ratio: 6.0, width_ratio: 1.5, method: Method::ThreePoint, ..Specimen::new(0.008, 3) }
+    }
+
+    #[test]
+    fn false_position_converges_where_the_secant_through_the_origin_steps_over_the_target() {
+        // A test whose strength is 4 σ_b − 60 (kPa) with a scatter of ±1 %: the target 30 kPa
+        // needs σ_b = 22.5 kPa, where the curve is three times as steep as the secant through
+        // the origin, so that secant alone steps over the target farther each time.
+        let test = |sb: Real, k: usize| (4.0 * sb - 60.0) * (1.0 + 0.01 * if k.is_multiple_of(2) { 1.0 } else { -1.0 });
+        let run = |bracketing: bool| {
+            let (mut sb, mut points) = (30.0, Vec::new());
+            for k in 0..8 {
+                let got = test(sb, k);
+                if (got / 30.0 - 1.0).abs() <= 0.03 {
+                    return Some(k + 1);
+                }
+                points.push((sb, got));
+                sb = if bracketing { next_strength(&points, sb, got, 30.0) } else { sb * 30.0 / got };
+            }
+            None
+        };
+        assert_eq!(run(false), None, "the secant through the origin should not converge here");
+        let iterations = run(true).expect("false position converges");
+        assert!(iterations <= 5, "{iterations} iterations");
+        // One point, or two on one side: the secant through the origin.
+        assert_eq!(next_strength(&[(20.0, 40.0)], 20.0, 40.0, 30.0), 15.0);
+        assert_eq!(next_strength(&[(20.0, 40.0), (25.0, 50.0)], 25.0, 50.0, 30.0), 15.0);
+        // A bracket: between its closest pair.
+        let between = next_strength(&[(10.0, 20.0), (15.0, 25.0), (25.0, 45.0), (30.0, 55.0)], 30.0, 55.0, 30.0);
+        assert!((between - 17.5).abs() < 1e-12, "{between}");
     }
 
     #[test]
@@ -975,12 +1097,31 @@ mod tests {
     }
 
     #[test]
+    fn an_in_situ_cantilever_fails_when_its_tip_parts_from_the_root() {
+        // The test ends when no intact bond joins the tip to the clamped sheet, and its peak is
+        // the load before that. Counted after it, the broken beam levered against the sheet it
+        // came from and jammed there: 39.1 and 31.6 kPa at tool speeds 6 % apart (these bonds),
+        // the peak a spike after the rupture; up to it, 23.6 and 22.9 kPa.
+        let s = Specimen { loading_time: 0.5, ..two_layers() };
+        let b = BondParameters { modulus: 1.4901e6, ..bonds(17.5e3) };
+        let (slow, hist) = cantilever_at(b, &s, Loading::Down, true, 4.83e-2).unwrap();
+        let (fast, _) = cantilever_at(b, &s, Loading::Down, true, 5.11e-2).unwrap();
+        eprintln!("σ_f {:.0} and {:.0} Pa; parted at {:.4} m", slow.strength, fast.strength, slow.failure_travel);
+        assert!(slow.failure_travel > 0.0 && hist.last().unwrap().0 == slow.failure_travel, "{slow:?}");
+        assert!((slow.strength / fast.strength - 1.0).abs() < 0.08, "{slow:?}\n{fast:?}");
+        // It broke in about the loading time, and above the bonds' strength (the beam fails
+        // progressively from its root's top face).
+        assert!((slow.failure_travel / slow.tool_speed / s.loading_time - 1.0).abs() < 0.25, "{slow:?}");
+        assert!(slow.strength > b.normal_strength && slow.strength < 2.0 * b.normal_strength, "{slow:?}");
+    }
+
+    #[test]
     fn a_modulus_target_fits_the_element_modulus_by_the_plate_test() {
         // The basin's route to E: the plate-deflection test on the floating sheet, with
         // E_p ← E_p E_target / E; the strengths are fitted at the same time. The beams break
         // in half a second, not one: the fit of E is what is tested here. It lands on E =
-        // 1.2204 MPa, E_p = 1.4901 MPa in three iterations (1.4907 MPa when the plate's load
-        // was held a fixed second, the same with beams breaking in one second).
+        // 1.2204 MPa, E_p = 1.4901 MPa in two iterations and σ_f in five (1.4907 MPa when the
+        // plate's load was held a fixed second, the same with beams breaking in one second).
         let s = Specimen { method: Method::Cantilever, loading_time: 0.5, ..two_layers() };
         let (flexural, modulus) = (30e3, 1.2e6);
         let t = Targets { flexural: Some(flexural), compressive: None, modulus: Some(modulus) };
