@@ -871,19 +871,17 @@ pub fn calibrate_reporting(
             alike.iter().map(|i| (i.bonds.normal_strength, i.bending.strength)).collect();
         let compressive_points: Vec<(Real, Real)> =
             alike.iter().filter_map(|i| Some((i.bonds.shear_strength, i.compression?.strength))).collect();
-        match (t.flexural, t.compressive) {
-            (Some(f), Some(c)) => {
-                bonds.normal_strength = next_strength(&flexural_points, bonds.normal_strength, it.bending.strength, f);
-                let got = it.compression.map_or(c, |r| r.strength);
-                bonds.shear_strength = next_strength(&compressive_points, bonds.shear_strength, got, c);
+        match (flexural, compressive) {
+            (Some((got, want)), Some((got_c, want_c))) => {
+                bonds.normal_strength = next_strength(&flexural_points, bonds.normal_strength, got, want);
+                bonds.shear_strength = next_strength(&compressive_points, bonds.shear_strength, got_c, want_c);
             }
-            (Some(f), None) => {
-                bonds.normal_strength = next_strength(&flexural_points, bonds.normal_strength, it.bending.strength, f);
+            (Some((got, want)), None) => {
+                bonds.normal_strength = next_strength(&flexural_points, bonds.normal_strength, got, want);
                 bonds.shear_strength = bonds.normal_strength;
             }
-            (None, Some(c)) => {
-                let got = it.compression.map_or(c, |r| r.strength);
-                bonds.normal_strength = next_strength(&compressive_points, bonds.normal_strength, got, c);
+            (None, Some((got, want))) => {
+                bonds.normal_strength = next_strength(&compressive_points, bonds.normal_strength, got, want);
                 bonds.shear_strength = bonds.normal_strength;
             }
             (None, None) => unreachable!("asserted above"),
