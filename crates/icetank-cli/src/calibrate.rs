@@ -183,6 +183,10 @@ pub struct CalibrateArgs {
     plot: Option<PathBuf>,
     #[arg(long)]
     threads: Option<usize>,
+    /// Where the virtual tests' steps run (docs/gpu.md); the two backends differ at the
+    /// rounding level.
+    #[arg(long, value_enum, default_value = "cpu")]
+    backend: crate::BackendArg,
     #[arg(long)]
     json: bool,
 }
@@ -246,6 +250,9 @@ pub fn cmd_calibrate(a: CalibrateArgs) -> CliResult<()> {
             ));
         }
     };
+    // One stepper for every test (a GPU that cannot be opened is refused before any runs).
+    let mut stepper = crate::make_stepper(a.backend.backend()).map_err(|e| Failure::Input(e.to_string()))?;
+    let stepper = stepper.as_mut();
     if layers.len() == 1 {
         let radius = a.radius.unwrap_or_else(|| icetank_core::lattice::radius_for_layers(a.thickness, layers[0]));
         if let (true, Some(dir), false) = (a.evaluate, &a.curves, a.tests.is_empty()) {
@@ -254,19 +261,20 @@ pub fn cmd_calibrate(a: CalibrateArgs) -> CliResult<()> {
             let specimen = specimen_of(&a, radius, layers[0]);
             let bonds = bonds_of(&a, a.element_modulus);
             let started = std::time::Instant::now();
-            let written = write_curves(dir, bonds, &specimen, &a.tests)?;
+            let written = write_curves(dir, bonds, &specimen, &a.tests, stepper)?;
             if a.json {
                 crate::output::json(&serde_json::json!({
                     "layers": layers[0], "radius_m": radius, "element_modulus_pa": a.element_modulus,
                     "bond_normal_strength_pa": a.bond_strength, "bond_shear_strength_pa": a.bond_strength,
-                    "tests": written, "wall_s": started.elapsed().as_secs_f64(), "units": "SI: Pa, N, m, s",
+                    "tests": written, "wall_s": started.elapsed().as_secs_f64(), "backend": a.backend.backend().as_str(),
+                    "units": "SI: Pa, N, m, s",
                 }))?;
             } else {
                 println!("wrote the curves and numbers of {} into {}", a.tests.join(", "), dir.display());
             }
             return Ok(());
         }
-        let r = run_tests(&a, radius, layers[0])?;
+        let r = run_tests(&a, radius, layers[0], stepper)?;
         if a.json {
             crate::output::json(&r.json())?;
         } else {
@@ -278,7 +286,7 @@ pub fn cmd_calibrate(a: CalibrateArgs) -> CliResult<()> {
             Err(Failure::Run("the calibration did not converge; see the values above".into()))
         };
     }
-    study(&a, &layers)
+    study(&a, &layers, stepper)
 }
 
 fn positive(name: &str, v: f64) -> CliResult<()> {
@@ -302,6 +310,8 @@ struct Outcome {
     iterations: usize,
     converged: bool,
     wall_s: f64,
+    /// The backend the tests ran on: "cpu" or "gpu".
+    backend: &'static str,
 }
 
 fn method_of(a: &CalibrateArgs) -> icetank_core::calibration::Method {
@@ -356,7 +366,12 @@ fn describe(r: &icetank_core::calibration::Report) -> String {
     }
 }
 
-fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> {
+fn run_tests(
+    a: &CalibrateArgs,
+    radius: f64,
+    layers: u32,
+    stepper: &mut dyn icetank_core::stepper::Stepper,
+) -> CliResult<Outcome> {
     use icetank_core::calibration::{Targets, calibrate_reporting, evaluate};
     let specimen = specimen_of(a, radius, layers);
     // E_p starts from --element-modulus with a modulus target too: the plate test costs about
@@ -367,17 +382,17 @@ fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> 
     let started = std::time::Instant::now();
     let (bonds, bending, compression, plate, iterations, converged) = if a.evaluate {
         let plate = specimen.method == icetank_core::calibration::Method::Cantilever;
-        let it = evaluate(start, &specimen, true, plate).map_err(|e| Failure::Run(e.to_string()))?;
+        let it = evaluate(start, &specimen, true, plate, stepper).map_err(|e| Failure::Run(e.to_string()))?;
         (it.bonds, it.bending, it.compression, it.plate, 1, true)
     } else {
         let t = Targets { flexural: a.flexural, compressive: a.compressive, modulus: a.modulus };
         let mut report = progress(started);
-        let c = calibrate_reporting(start, &specimen, &t, a.tolerance, 8, &mut report)
+        let c = calibrate_reporting(start, &specimen, &t, a.tolerance, 8, stepper, &mut report)
             .map_err(|e| Failure::Run(e.to_string()))?;
         (c.bonds, c.bending, c.compression, c.plate, c.iterations.len(), c.converged)
     };
     if let Some(dir) = &a.curves {
-        write_curves(dir, bonds, &specimen, &a.tests)?;
+        write_curves(dir, bonds, &specimen, &a.tests, stepper)?;
     }
     Ok(Outcome {
         radius,
@@ -391,6 +406,7 @@ fn run_tests(a: &CalibrateArgs, radius: f64, layers: u32) -> CliResult<Outcome> 
         iterations,
         converged,
         wall_s: started.elapsed().as_secs_f64(),
+        backend: a.backend.backend().as_str(),
     })
 }
 
@@ -401,30 +417,31 @@ fn write_curves(
     bonds: icetank_core::bonds::BondParameters,
     s: &icetank_core::calibration::Specimen,
     only: &[String],
+    stepper: &mut dyn icetank_core::stepper::Stepper,
 ) -> CliResult<serde_json::Map<String, serde_json::Value>> {
     use icetank_core::calibration::*;
     let wanted = |name: &str| only.is_empty() || only.iter().any(|t| t == name);
     std::fs::create_dir_all(dir).map_err(|e| Failure::Run(format!("{}: {e}", dir.display())))?;
-    let run = |e: icetank_core::EngineError| Failure::Run(e.to_string());
+    let run = |e: icetank_core::stepper::StepperError| Failure::Run(e.to_string());
     // (file stem, numbers, curve, x label, y label)
     type Test<'a> = (&'a str, serde_json::Value, Vec<(f64, f64)>, &'a str, &'a str);
     let mut tests: Vec<Test> = Vec::new();
     if wanted("three-point") {
-        let (r, h) = three_point_bending_curve(bonds, s).map_err(run)?;
+        let (r, h) = three_point_bending_curve(bonds, s, stepper).map_err(run)?;
         tests.push(("three_point", serde_json::to_value(r).unwrap_or_default(), h, "tool travel (mm)", "force (N)"));
     }
     if wanted("compression") {
-        let (r, h) = uniaxial_compression_curve(bonds, s).map_err(run)?;
+        let (r, h) = uniaxial_compression_curve(bonds, s, stepper).map_err(run)?;
         tests.push(("compression", serde_json::to_value(r).unwrap_or_default(), h, "platen travel (mm)", "force (N)"));
     }
     for (name, loading) in [("cantilever_down", Loading::Down), ("cantilever_up", Loading::Up)] {
         if wanted(&name.replace('_', "-")) {
-            let (r, h) = in_situ_cantilever(bonds, s, loading, true).map_err(run)?;
+            let (r, h) = in_situ_cantilever(bonds, s, loading, true, stepper).map_err(run)?;
             tests.push((name, serde_json::to_value(r).unwrap_or_default(), h, "tip travel (mm)", "force (N)"));
         }
     }
     if wanted("plate") {
-        let (r, h) = plate_deflection(bonds, s).map_err(run)?;
+        let (r, h) = plate_deflection(bonds, s, stepper).map_err(run)?;
         let h: Vec<(f64, f64)> = h.into_iter().map(|(t, w)| (t * 1e-3, w)).collect();
         tests.push((
             "plate",
@@ -480,13 +497,14 @@ impl Outcome {
             "elements_bending": self.bending.elements,
             "elements_compression": self.compression.map(|c| c.elements),
             "wall_s": self.wall_s,
+            "backend": self.backend,
         })
     }
 
     fn print(&self, a: &CalibrateArgs) {
         println!(
-            "virtual tests at R = {:.4} m, {} layers (h = {:.4} m), tool speed {} m/s:",
-            self.radius, self.layers, self.thickness, a.speed
+            "virtual tests at R = {:.4} m, {} layers (h = {:.4} m), tool speed {} m/s, on the {} backend:",
+            self.radius, self.layers, self.thickness, a.speed, self.backend
         );
         let flexural = match self.method {
             icetank_core::calibration::Method::Cantilever => "in-situ cantilever, loaded down",
@@ -534,14 +552,14 @@ impl Outcome {
 }
 
 /// The same material at several resolutions: a table (Markdown, or JSON) and optionally a plot.
-fn study(a: &CalibrateArgs, layers: &[u32]) -> CliResult<()> {
+fn study(a: &CalibrateArgs, layers: &[u32], stepper: &mut dyn icetank_core::stepper::Stepper) -> CliResult<()> {
     let mut rows = Vec::new();
     for &n in layers {
         let radius = icetank_core::lattice::radius_for_layers(a.thickness, n);
         if !a.json {
             eprintln!("{n} layers (R = {radius:.4} m) …");
         }
-        let r = run_tests(a, radius, n)?;
+        let r = run_tests(a, radius, n, stepper)?;
         if !a.json {
             eprintln!(
                 "  σ_f = {:.1} kPa, σ_c = {} kPa, E = {:.2} MPa (bending) in {}",

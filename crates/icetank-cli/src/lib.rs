@@ -323,11 +323,15 @@ pub fn load(path: &Path, a: &CaseArgs) -> CliResult<(LoadedCase, Built)> {
             }
         };
         eprintln!(
-            "calibrating the ice material at {layers} layers (R = {radius:.4} m): {tests}; the result is cached in {}",
+            "calibrating the ice material at {layers} layers (R = {radius:.4} m) on the {} backend: {tests}; the \
+             result is cached in {}",
+            lc.case.run.backend.as_str(),
             cache.display()
         );
+        // On the case's own backend: a GPU that cannot be opened is refused here, as the run's.
+        let mut stepper = make_stepper(lc.case.run.backend).map_err(|e| Failure::Input(e.to_string()))?;
         let mut report = calibrate::progress(std::time::Instant::now());
-        icetank_io::material::resolve_bonds_reporting(&lc.case, radius, layers, &mut report)?;
+        icetank_io::material::resolve_bonds_reporting(&lc.case, radius, layers, stepper.as_mut(), &mut report)?;
     }
     let mut built = build(&lc, a.force)?;
     if let Some(c) = built.info.calibration.as_mut() {

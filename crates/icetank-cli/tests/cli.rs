@@ -918,10 +918,9 @@ fn validate_against_lindqvist_uses_the_lindqvist_of_each_case() {
     }
 }
 
-/// The output of `check --backend gpu --json` when a GPU adapter with 64-bit floats is here; without
-/// one the GPU tests are skipped with a notice, unless ICETANK_REQUIRE_GPU=1 (CI sets it after
-/// installing Mesa's lavapipe).
-/// `check --backend gpu --json` of the tiny case, where a GPU qualifies.
+/// The output of `check --backend gpu --json` of the tiny case when a GPU adapter with 64-bit
+/// floats is here; without one the GPU tests are skipped with a notice, unless
+/// ICETANK_REQUIRE_GPU=1 (CI sets it after installing Mesa's lavapipe).
 fn gpu_present() -> Option<Output> {
     let out = gpu_check(&[]);
     if out.status.success() {
@@ -956,12 +955,66 @@ fn without_a_qualifying_gpu_the_gpu_backend_is_refused_naming_what_was_found() {
         err.contains("64-bit float shaders") && err.contains("mesa-vulkan-drivers") && err.contains("--backend cpu"),
         "{err}"
     );
+    // calibrate opens the GPU before its first test.
+    let out = binary()
+        .args(["calibrate", "--thickness", "0.03", "--layers", "1", "--evaluate", "--backend", "gpu"])
+        .env("VK_ICD_FILENAMES", "/nonexistent.json")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("64-bit float shaders"));
     let out = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--backend", "tpu"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("possible values: cpu, gpu"));
     let out = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--set", "run.backend=\"tpu\""]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("expected `cpu` or `gpu`"));
+}
+
+/// `calibrate --backend gpu` runs its virtual tests on the GPU, and measures what the CPU does:
+/// the one-layer in-situ cantilever, its speed found so that it breaks in a quarter second.
+#[test]
+fn calibrate_on_the_gpu_measures_the_material_the_cpu_does() {
+    if gpu_present().is_none() {
+        return;
+    }
+    let cantilever = |backend: &str| {
+        let d = tmp(&format!("calibrate-{backend}"));
+        let out = icetank(&[
+            "calibrate",
+            "--thickness",
+            "0.03",
+            "--layers",
+            "1",
+            "--evaluate",
+            "--threads",
+            "1",
+            "--density",
+            "924",
+            "--element-modulus",
+            "1e6",
+            "--loading-time",
+            "0.25",
+            "--tests",
+            "cantilever-down",
+            "--json",
+            "--backend",
+            backend,
+            "--curves",
+            d.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{backend}: {}", String::from_utf8_lossy(&out.stderr));
+        let _ = std::fs::remove_dir_all(d);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["backend"], backend);
+        v["tests"]["cantilever_down"].clone()
+    };
+    let (cpu, gpu) = (cantilever("cpu"), cantilever("gpu"));
+    assert_eq!(gpu["steps"], cpu["steps"], "the cantilever broke at another step: {gpu} against {cpu}");
+    for key in ["tool_speed", "failure_travel", "strength", "peak_force"] {
+        let (g, c) = (gpu[key].as_f64().unwrap(), cpu[key].as_f64().unwrap());
+        assert!(c > 0.0 && (g / c - 1.0).abs() <= 1e-9, "{key}: {g} on the GPU against {c} on the CPU");
+    }
 }
 
 #[test]

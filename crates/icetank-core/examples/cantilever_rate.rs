@@ -11,6 +11,7 @@
 use icetank_core::bonds::BondParameters;
 use icetank_core::calibration::{Loading, Specimen, cantilever_at};
 use icetank_core::lattice::radius_for_layers;
+use icetank_core::stepper::CpuStepper;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -37,7 +38,7 @@ fn main() {
     println!("speed m/s,time to peak s,peak N,strength Pa,modulus Pa,steps");
     for k in 0..steps {
         let v = v0 + (v1 - v0) * k as f64 / (steps.max(2) - 1) as f64;
-        let (r, hist) = cantilever_at(bonds, &s, loading, true, v).expect("the test runs");
+        let (r, hist) = cantilever_at(bonds, &s, loading, true, v, &mut CpuStepper).expect("the test runs");
         let at = hist.iter().fold((0.0, 0.0), |b: (f64, f64), p| if p.1 > b.1 { *p } else { b }).0;
         if let Ok(f) = std::env::var("CURVE") {
             let text: String = hist.iter().map(|p| format!("{},{}\n", p.0, p.1)).collect();

@@ -5,12 +5,18 @@
 //! - In the tank, as a basin measures its ice (docs/calibration.md): the in-situ cantilever
 //!   beam cut in the floating sheet and broken at its tip in about a second, and the
 //!   plate-deflection test of the intact floating sheet (E and l_c from Hertz's solution).
+//!
+//! Each test runs its steps on the [`Stepper`] it is given: the CPU's ([`CpuStepper`]) or a
+//! GPU's, one stepper for all the tests of a calibration.
+//!
+//! [`CpuStepper`]: crate::stepper::CpuStepper
 
 use crate::bonds::BondParameters;
 use crate::lattice::{add_bonded_sites, hcp_block, thickness_of};
 use crate::math::{Real, Vec3};
+use crate::stepper::{Stepper, StepperError, edit_world};
 use crate::structures::{Motion, Structure, shapes};
-use crate::{ContactMaterial, EngineError, World, WorldParameters};
+use crate::{ContactMaterial, World, WorldParameters};
 use serde::{Deserialize, Serialize};
 
 /// Specimen resolution and loading of a virtual test.
@@ -124,6 +130,16 @@ fn world_for(bonds: BondParameters) -> World {
     World::new(params, bonds, material)
 }
 
+/// Hands a test's newly built world to `stepper`, which may have run another test's world
+/// before (at the same step count: a stepper that keeps the state on a device takes this one up
+/// at its first step), and lets it keep on its device what the test reads only at its samples
+/// ([`Stepper::set_lazy`]: the tool's load and travel and the bond failures come back at every
+/// `advance`, the elements where a test syncs).
+fn start_test(stepper: &mut dyn Stepper) {
+    stepper.reload();
+    stepper.set_lazy(true);
+}
+
 /// A test's history: (tool travel, m; force on the tool along the loading direction, N).
 pub type Curve = Vec<(Real, Real)>;
 
@@ -141,10 +157,11 @@ pub type Curve = Vec<(Real, Real)>;
 /// at 2 layers), which a basin's test does not count either.
 pub fn load_until_failure(
     w: &mut World,
+    stepper: &mut dyn Stepper,
     axis: Vec3,
     max_travel: Real,
     pieces: Option<(&[usize], &[usize])>,
-) -> Result<(Curve, Option<Real>), EngineError> {
+) -> Result<(Curve, Option<Real>), StepperError> {
     let mut history = Vec::new();
     let mut peak: (Real, Real) = (0.0, 0.0);
     let mut low_since: Option<Real> = None;
@@ -153,7 +170,7 @@ pub fn load_until_failure(
     let broken_before = w.broken;
     let mut broken_checked = w.broken;
     loop {
-        w.run_steps(10)?;
+        stepper.advance(w, 10, &mut [])?;
         let travel = (w.structures[0].position - start).dot(axis);
         let f = -w.structures[0].load.force.dot(axis);
         history.push((travel, f));
@@ -247,15 +264,20 @@ pub fn effective_width(positions: &[Vec3], radius: Real, layers: u32, x0: Real, 
 /// σ_f = 3 F_max S / (2 b h²); E from the slope k of the linear part, E = k S³ / (4 b h³)
 /// (the tool displacement includes the contact compliance, so this E is a lower bound); b is
 /// the beam's [`effective_width`].
-pub fn three_point_bending(bonds: BondParameters, s: &Specimen) -> Result<TestResult, EngineError> {
-    Ok(three_point_bending_curve(bonds, s)?.0)
+pub fn three_point_bending(
+    bonds: BondParameters,
+    s: &Specimen,
+    stepper: &mut dyn Stepper,
+) -> Result<TestResult, StepperError> {
+    Ok(three_point_bending_curve(bonds, s, stepper)?.0)
 }
 
 /// [`three_point_bending`] with its curve (tool travel, m; force, N).
 pub fn three_point_bending_curve(
     bonds: BondParameters,
     s: &Specimen,
-) -> Result<(TestResult, Vec<(Real, Real)>), EngineError> {
+    stepper: &mut dyn Stepper,
+) -> Result<(TestResult, Vec<(Real, Real)>), StepperError> {
     let h = s.thickness();
     let span = s.span_ratio * h;
     let b = s.width_ratio * h;
@@ -298,7 +320,8 @@ pub fn three_point_bending_curve(
         (0..w.particles.len()).filter(|&i| outside(w.particles.positions[i].x)).collect()
     };
     let (left, right) = (end(&|x| x <= -0.5 * span), end(&|x| x >= 0.5 * span));
-    let (hist, parted) = load_until_failure(&mut w, -Vec3::Z, 0.2 * span, Some((&left, &right)))?;
+    start_test(stepper);
+    let (hist, parted) = load_until_failure(&mut w, stepper, -Vec3::Z, 0.2 * span, Some((&left, &right)))?;
     let peak = hist.iter().map(|p| p.1).fold(0.0, Real::max);
     let k = elastic_slope(&hist, peak);
     let result = TestResult {
@@ -317,15 +340,20 @@ pub fn three_point_bending_curve(
 /// Uniaxial compression of a prism (length 2b along x, width b, thickness h) between rigid
 /// platens, one fixed and one moving at `speed`. σ_c = F_max / (b h); E = k L / (b h), with b
 /// the prism's [`effective_width`].
-pub fn uniaxial_compression(bonds: BondParameters, s: &Specimen) -> Result<TestResult, EngineError> {
-    Ok(uniaxial_compression_curve(bonds, s)?.0)
+pub fn uniaxial_compression(
+    bonds: BondParameters,
+    s: &Specimen,
+    stepper: &mut dyn Stepper,
+) -> Result<TestResult, StepperError> {
+    Ok(uniaxial_compression_curve(bonds, s, stepper)?.0)
 }
 
 /// [`uniaxial_compression`] with its curve (platen travel, m; force, N).
 pub fn uniaxial_compression_curve(
     bonds: BondParameters,
     s: &Specimen,
-) -> Result<(TestResult, Vec<(Real, Real)>), EngineError> {
+    stepper: &mut dyn Stepper,
+) -> Result<(TestResult, Vec<(Real, Real)>), StepperError> {
     let h = s.thickness();
     let b = s.width_ratio * h;
     let length = 2.0 * b;
@@ -361,7 +389,8 @@ pub fn uniaxial_compression_curve(
     w.params.background_damping = quasi_static_damping(&w, length);
     let width =
         effective_width(&w.particles.positions, s.radius, s.layers, x_lo + 2.0 * s.radius, x_hi - 2.0 * s.radius);
-    let (hist, _) = load_until_failure(&mut w, -Vec3::X, 0.1 * length, None)?;
+    start_test(stepper);
+    let (hist, _) = load_until_failure(&mut w, stepper, -Vec3::X, 0.1 * length, None)?;
     let peak = hist.iter().map(|p| p.1).fold(0.0, Real::max);
     let k = elastic_slope(&hist, peak);
     let area = width * h;
@@ -457,8 +486,9 @@ pub fn in_situ_cantilever(
     s: &Specimen,
     loading: Loading,
     water: bool,
-) -> Result<(TestResult, Vec<(Real, Real)>), EngineError> {
-    in_situ_cantilever_from(bonds, s, loading, water, None)
+    stepper: &mut dyn Stepper,
+) -> Result<(TestResult, Vec<(Real, Real)>), StepperError> {
+    in_situ_cantilever_from(bonds, s, loading, water, None, stepper)
 }
 
 /// [`in_situ_cantilever`], trying `speed` first where one is given (m/s, that of an earlier
@@ -469,7 +499,8 @@ fn in_situ_cantilever_from(
     loading: Loading,
     water: bool,
     speed: Option<Real>,
-) -> Result<(TestResult, Vec<(Real, Real)>), EngineError> {
+    stepper: &mut dyn Stepper,
+) -> Result<(TestResult, Vec<(Real, Real)>), StepperError> {
     // A first run at the speed of the elastic estimate; the lattice is softer and stronger than
     // that estimate, so the speed is rescaled once to break the beam in `loading_time`.
     let h = s.thickness();
@@ -477,7 +508,7 @@ fn in_situ_cantilever_from(
     let w_fail = 2.0 * bonds.normal_strength * length * length / (3.0 * bonds.modulus * h);
     let mut speed = speed.filter(|v| *v > 0.0).unwrap_or(w_fail / s.loading_time);
     for _ in 0..3 {
-        let (result, hist) = cantilever_at(bonds, s, loading, water, speed)?;
+        let (result, hist) = cantilever_at(bonds, s, loading, water, speed, stepper)?;
         // The time to failure: to the tip's parting from the root, else to the peak.
         let peak_travel = hist.iter().fold((0.0, 0.0), |best: (Real, Real), p| if p.1 > best.1 { *p } else { best }).0;
         let travel = if result.failure_travel > 0.0 { result.failure_travel } else { peak_travel };
@@ -487,7 +518,7 @@ fn in_situ_cantilever_from(
         }
         speed *= took / s.loading_time;
     }
-    cantilever_at(bonds, s, loading, water, speed)
+    cantilever_at(bonds, s, loading, water, speed, stepper)
 }
 
 /// An in-situ cantilever beam ready to load: its world (the root sheet's far edges clamped),
@@ -520,7 +551,8 @@ pub fn cantilever_at(
     loading: Loading,
     water: bool,
     speed: Real,
-) -> Result<(TestResult, Vec<(Real, Real)>), EngineError> {
+    stepper: &mut dyn Stepper,
+) -> Result<(TestResult, Vec<(Real, Real)>), StepperError> {
     let h = s.thickness();
     let length = s.cantilever_ratio * h;
     let (mut w, bottom, b) = cantilever_beam(bonds, s, water);
@@ -540,18 +572,23 @@ pub fn cantilever_at(
         0.0,
     ));
     w.params.dt = 0.2 * w.critical_time_step();
-    if water {
-        w.run_steps((IN_SITU_SETTLE / w.params.dt).ceil() as u64)?;
-    } else {
+    if !water {
         // In air nothing but the bonds' dashpots calms the beam: as the tests in air do.
         w.params.background_damping = quasi_static_damping(&w, length);
+    }
+    start_test(stepper);
+    if water {
+        let settle = (IN_SITU_SETTLE / w.params.dt).ceil() as u64;
+        stepper.advance(&mut w, settle, &mut [])?;
+        // The tip is chosen where the settled beam lies.
+        stepper.sync(&mut w)?;
     }
     // The beam has failed when its tip is no longer joined to the clamped sheet.
     let tip: Vec<usize> = (0..w.particles.len()).filter(|&i| w.particles.positions[i].x >= length - r).collect();
     let clamped: Vec<usize> =
         (0..w.particles.len()).filter(|&i| w.particles.kinds[i] == crate::particles::ParticleKind::Clamped).collect();
-    let (hist, parted) =
-        load_until_failure(&mut w, dir, 3.0 * speed * s.loading_time + 0.5 * h, Some((&tip, &clamped)))?;
+    let travel = 3.0 * speed * s.loading_time + 0.5 * h;
+    let (hist, parted) = load_until_failure(&mut w, stepper, dir, travel, Some((&tip, &clamped)))?;
     // The tool rattles on the tip once bonds fail (the beam rings, the tip leaves the tool and
     // is struck again): single samples then peak at several times the beam's load. A load cell
     // sees the force averaged over its response time; the peak is taken of the force averaged
@@ -578,7 +615,12 @@ pub fn cantilever_at(
 /// damping) under a tip load `load`, N, spread over the elements within R of x = L; returns
 /// (deflection, m; the beam's [`effective_width`], m). With bonds that do not break, it is the
 /// Euler–Bernoulli check of the beam: w = P L³ / (3 E I), I = b h³ / 12.
-pub fn cantilever_deflection(bonds: BondParameters, s: &Specimen, load: Real) -> Result<(Real, Real), EngineError> {
+pub fn cantilever_deflection(
+    bonds: BondParameters,
+    s: &Specimen,
+    load: Real,
+    stepper: &mut dyn Stepper,
+) -> Result<(Real, Real), StepperError> {
     let h = s.thickness();
     let length = s.cantilever_ratio * h;
     let (mut w, _, b) = cantilever_beam(bonds, s, false);
@@ -597,7 +639,10 @@ pub fn cantilever_deflection(bonds: BondParameters, s: &Specimen, load: Real) ->
     w.params.background_damping = 2.0 * omega;
     w.params.dt = 0.2 * w.critical_time_step();
     let periods = 5.0 * 2.0 * std::f64::consts::PI / omega;
-    w.run_steps((periods / w.params.dt).ceil() as u64)?;
+    start_test(stepper);
+    let steps = (periods / w.params.dt).ceil() as u64;
+    stepper.advance(&mut w, steps, &mut [])?;
+    stepper.sync(&mut w)?;
     let sag = tip.iter().zip(&z0).map(|(&i, z)| z - w.particles.positions[i].z).sum::<Real>() / tip.len() as Real;
     Ok((sag, b))
 }
@@ -629,7 +674,11 @@ pub struct PlateResult {
 /// elastic foundation, w = P / (8 √(D k)), k = ρ_w g. P is chosen so that w ≈ h/10.
 /// Quasi-static: mass-proportional damping at the foundation's frequency √(k/(ρ h)) (it changes
 /// no equilibrium). Returns the result and the history (time, deflection).
-pub fn plate_deflection(bonds: BondParameters, s: &Specimen) -> Result<(PlateResult, Vec<(Real, Real)>), EngineError> {
+pub fn plate_deflection(
+    bonds: BondParameters,
+    s: &Specimen,
+    stepper: &mut dyn Stepper,
+) -> Result<(PlateResult, Vec<(Real, Real)>), StepperError> {
     let h = s.thickness();
     let k = s.water_density * crate::math::GRAVITY;
     let nu = bonds.poisson;
@@ -654,7 +703,9 @@ pub fn plate_deflection(bonds: BondParameters, s: &Specimen) -> Result<(PlateRes
     w.params.dt = 0.2 * w.critical_time_step();
     let dt = w.params.dt;
     let steps = |t: Real| (t / dt).ceil() as u64;
-    w.run_steps(steps(IN_SITU_SETTLE))?;
+    start_test(stepper);
+    stepper.advance(&mut w, steps(IN_SITU_SETTLE), &mut [])?;
+    stepper.sync(&mut w)?;
     let z0: Vec<Real> = patch.iter().map(|&i| w.particles.positions[i].z).collect();
     let sag = |w: &World| {
         patch.iter().zip(&z0).map(|(&i, z)| z - w.particles.positions[i].z).sum::<Real>() / z0.len() as Real
@@ -671,10 +722,13 @@ pub fn plate_deflection(bonds: BondParameters, s: &Specimen) -> Result<(PlateRes
     };
     let deflection = loop {
         let f = load * ((w.time - t0) / PLATE_RAMP).min(1.0);
-        for &i in &patch {
-            w.particles.external_forces[i] = Vec3::new(0.0, 0.0, -f / patch.len() as Real);
-        }
-        w.run_steps(chunk)?;
+        edit_world(stepper, &mut w, &mut |w| {
+            for &i in &patch {
+                w.particles.external_forces[i] = Vec3::new(0.0, 0.0, -f / patch.len() as Real);
+            }
+        })?;
+        stepper.advance(&mut w, chunk, &mut [])?;
+        stepper.sync(&mut w)?;
         let held = w.time - t0 - PLATE_RAMP;
         history.push((w.time - t0, sag(&w)));
         let (is_steady, mean) = steady(&history);
@@ -735,8 +789,14 @@ pub struct Calibration {
 /// Runs the virtual tests once with the given micro parameters: the method's flexural test,
 /// and the compression and plate tests when asked for (the plate test only with the cantilever
 /// method; three-point bending gives its own modulus).
-pub fn evaluate(bonds: BondParameters, s: &Specimen, compression: bool, plate: bool) -> Result<Iteration, EngineError> {
-    evaluate_reusing(bonds, s, compression, plate, None, &mut |_| {})
+pub fn evaluate(
+    bonds: BondParameters,
+    s: &Specimen,
+    compression: bool,
+    plate: bool,
+    stepper: &mut dyn Stepper,
+) -> Result<Iteration, StepperError> {
+    evaluate_reusing(bonds, s, compression, plate, None, stepper, &mut |_| {})
 }
 
 /// The tool speed that breaks a cantilever with `bonds` in the time `speed` broke it with
@@ -757,17 +817,18 @@ fn evaluate_reusing(
     compression: bool,
     plate: bool,
     earlier: Option<&Iteration>,
+    stepper: &mut dyn Stepper,
     report: &mut dyn FnMut(Report),
-) -> Result<Iteration, EngineError> {
+) -> Result<Iteration, StepperError> {
     let bending = match s.method {
-        Method::ThreePoint => three_point_bending(bonds, s)?,
+        Method::ThreePoint => three_point_bending(bonds, s, stepper)?,
         Method::Cantilever => {
             let first = earlier.map(|e| speed_for(e.bending.tool_speed, &e.bonds, &bonds));
-            in_situ_cantilever_from(bonds, s, Loading::Down, true, first)?.0
+            in_situ_cantilever_from(bonds, s, Loading::Down, true, first, stepper)?.0
         }
     };
     report(Report::Test { name: s.method.flexural_test(), strength: Some(bending.strength), modulus: bending.modulus });
-    let compression = if compression { Some(uniaxial_compression(bonds, s)?) } else { None };
+    let compression = if compression { Some(uniaxial_compression(bonds, s, stepper)?) } else { None };
     if let Some(c) = compression {
         report(Report::Test { name: "uniaxial compression", strength: Some(c.strength), modulus: c.modulus });
     }
@@ -783,7 +844,7 @@ fn evaluate_reusing(
         (true, Some(p)) => Some(p),
         (true, None) => {
             report(Report::Starting { name: "plate deflection" });
-            let p = plate_deflection(bonds, s)?.0;
+            let p = plate_deflection(bonds, s, stepper)?.0;
             report(Report::Test { name: "plate deflection", strength: None, modulus: p.modulus });
             Some(p)
         }
@@ -816,8 +877,9 @@ pub fn calibrate(
     t: &Targets,
     tolerance: Real,
     max_iterations: u32,
-) -> Result<Calibration, EngineError> {
-    calibrate_reporting(start, s, t, tolerance, max_iterations, &mut |_| {})
+    stepper: &mut dyn Stepper,
+) -> Result<Calibration, StepperError> {
+    calibrate_reporting(start, s, t, tolerance, max_iterations, stepper, &mut |_| {})
 }
 
 /// [`calibrate`], telling `report` of every test and iteration as it finishes.
@@ -827,8 +889,9 @@ pub fn calibrate_reporting(
     t: &Targets,
     tolerance: Real,
     max_iterations: u32,
+    stepper: &mut dyn Stepper,
     report: &mut dyn FnMut(Report),
-) -> Result<Calibration, EngineError> {
+) -> Result<Calibration, StepperError> {
     assert!(t.flexural.is_some() || t.compressive.is_some(), "a strength target is required");
     let mut bonds = start;
     let both = t.flexural.is_some() && t.compressive.is_some();
@@ -837,7 +900,8 @@ pub fn calibrate_reporting(
     }
     let mut iterations = Vec::new();
     loop {
-        let it = evaluate_reusing(bonds, s, t.compressive.is_some(), t.modulus.is_some(), iterations.last(), report)?;
+        let compression = t.compressive.is_some();
+        let it = evaluate_reusing(bonds, s, compression, t.modulus.is_some(), iterations.last(), stepper, report)?;
         iterations.push(it);
         report(Report::Iteration { number: iterations.len(), iteration: &it });
         let miss = |got: Real, want: Real| (got / want - 1.0).abs();
@@ -909,6 +973,7 @@ fn next_strength(points: &[(Real, Real)], now: Real, got: Real, want: Real) -> R
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::stepper::CpuStepper;
 
     fn bonds(strength: Real) -> BondParameters {
         BondParameters {
@@ -958,8 +1023,8 @@ mod tests {
     #[test]
     fn strengths_scale_linearly_with_bond_strength() {
         let s = small();
-        let a = evaluate(bonds(40e3), &s, true, false).unwrap();
-        let b = evaluate(bonds(80e3), &s, true, false).unwrap();
+        let a = evaluate(bonds(40e3), &s, true, false, &mut CpuStepper).unwrap();
+        let b = evaluate(bonds(80e3), &s, true, false, &mut CpuStepper).unwrap();
         let ratio_f = b.bending.strength / a.bending.strength;
         let ratio_c = b.compression.unwrap().strength / a.compression.unwrap().strength;
         eprintln!(
@@ -976,9 +1041,15 @@ mod tests {
     #[test]
     fn calibration_hits_a_flexural_target() {
         let s = small();
-        let c =
-            calibrate(bonds(60e3), &s, &Targets { flexural: Some(30e3), compressive: None, modulus: None }, 0.03, 6)
-                .unwrap();
+        let c = calibrate(
+            bonds(60e3),
+            &s,
+            &Targets { flexural: Some(30e3), compressive: None, modulus: None },
+            0.03,
+            6,
+            &mut CpuStepper,
+        )
+        .unwrap();
         assert!(c.converged, "{:?}", c.iterations.iter().map(|i| i.bending.strength).collect::<Vec<_>>());
         assert!((c.bending.strength / 30e3 - 1.0).abs() <= 0.03);
         assert!(c.iterations.len() <= 4);
@@ -988,7 +1059,7 @@ mod tests {
     fn calibration_hits_a_compressive_target_alone_with_equal_bond_strengths() {
         let s = small();
         let t = Targets { flexural: None, compressive: Some(40e3), modulus: None };
-        let c = calibrate(bonds(60e3), &s, &t, 0.03, 6).unwrap();
+        let c = calibrate(bonds(60e3), &s, &t, 0.03, 6, &mut CpuStepper).unwrap();
         let sigma_c = c.compression.unwrap().strength;
         assert!(c.converged && (sigma_c / 40e3 - 1.0).abs() <= 0.03, "σ_c {sigma_c}");
         assert_eq!(c.bonds.normal_strength, c.bonds.shear_strength);
@@ -1010,7 +1081,7 @@ mod tests {
         static PLATE: std::sync::OnceLock<(Specimen, PlateResult)> = std::sync::OnceLock::new();
         *PLATE.get_or_init(|| {
             let s = two_layers();
-            (s, plate_deflection(soft(1e12), &s).unwrap().0)
+            (s, plate_deflection(soft(1e12), &s, &mut CpuStepper).unwrap().0)
         })
     }
 
@@ -1019,7 +1090,8 @@ mod tests {
         // w = P / (8 √(D k)): the rigidity the test infers must not depend on the water's
         // density (the foundation stiffness k = ρ_w g), only on the sheet.
         let (s, light) = sheet();
-        let (heavy, _) = plate_deflection(soft(1e12), &Specimen { water_density: 2070.0, ..s }).unwrap();
+        let (heavy, _) =
+            plate_deflection(soft(1e12), &Specimen { water_density: 2070.0, ..s }, &mut CpuStepper).unwrap();
         eprintln!("plate: {light:?}\n       {heavy:?}");
         assert!((heavy.rigidity / light.rigidity - 1.0).abs() < 0.10, "{} vs {}", heavy.rigidity, light.rigidity);
         // A small load: w ≈ h/10 as designed, and the sheet stays elastic.
@@ -1044,7 +1116,7 @@ mod tests {
             let length = ratio * h;
             // A load for a deflection of about h/10.
             let load = 0.1 * h * 3.0 * plate.modulus * (2.0 * h) * h.powi(3) / 12.0 / length.powi(3);
-            let (w, b) = cantilever_deflection(soft(1e12), &beam, load).unwrap();
+            let (w, b) = cantilever_deflection(soft(1e12), &beam, load, &mut CpuStepper).unwrap();
             let theory = euler_bernoulli(load, length, b);
             eprintln!(
                 "L/h {ratio}: w {w:.5} m, Euler–Bernoulli {theory:.5} m (E {:.3} MPa, b {b:.4} m)",
@@ -1087,7 +1159,7 @@ mod tests {
         let s = one_layer();
         let target = 30e3;
         let t = Targets { flexural: Some(target), compressive: None, modulus: None };
-        let c = calibrate(bonds(40e3), &s, &t, 0.03, 6).unwrap();
+        let c = calibrate(bonds(40e3), &s, &t, 0.03, 6, &mut CpuStepper).unwrap();
         let path: Vec<Real> = c.iterations.iter().map(|i| i.bending.strength).collect();
         eprintln!("cantilever calibration: σ_f {path:?}, σ_b {:.0} Pa", c.bonds.normal_strength);
         assert!(c.converged, "{path:?}");
@@ -1102,8 +1174,8 @@ mod tests {
         // the peak a spike after the rupture; up to it, 23.6 and 22.9 kPa.
         let s = Specimen { loading_time: 0.5, ..two_layers() };
         let b = BondParameters { modulus: 1.4901e6, ..bonds(17.5e3) };
-        let (slow, hist) = cantilever_at(b, &s, Loading::Down, true, 4.83e-2).unwrap();
-        let (fast, _) = cantilever_at(b, &s, Loading::Down, true, 5.11e-2).unwrap();
+        let (slow, hist) = cantilever_at(b, &s, Loading::Down, true, 4.83e-2, &mut CpuStepper).unwrap();
+        let (fast, _) = cantilever_at(b, &s, Loading::Down, true, 5.11e-2, &mut CpuStepper).unwrap();
         eprintln!("σ_f {:.0} and {:.0} Pa; parted at {:.4} m", slow.strength, fast.strength, slow.failure_travel);
         assert!(slow.failure_travel > 0.0 && hist.last().unwrap().0 == slow.failure_travel, "{slow:?}");
         assert!((slow.strength / fast.strength - 1.0).abs() < 0.08, "{slow:?}\n{fast:?}");
@@ -1123,7 +1195,7 @@ mod tests {
         let s = Specimen { method: Method::Cantilever, loading_time: 0.5, ..two_layers() };
         let (flexural, modulus) = (30e3, 1.2e6);
         let t = Targets { flexural: Some(flexural), compressive: None, modulus: Some(modulus) };
-        let c = calibrate(soft(40e3), &s, &t, 0.03, 6).unwrap();
+        let c = calibrate(soft(40e3), &s, &t, 0.03, 6, &mut CpuStepper).unwrap();
         let path: Vec<(Real, Real)> = c.iterations.iter().map(|i| (i.bending.strength, i.modulus())).collect();
         eprintln!("modulus calibration: (σ_f, E) {path:?}, E_p {:.4e} Pa", c.bonds.modulus);
         assert!(c.converged, "{path:?}");

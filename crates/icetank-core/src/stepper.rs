@@ -81,7 +81,9 @@ pub trait Stepper {
 
     /// Says that the caller changed `world` since the last `advance` (a stepper that keeps the
     /// state on its device then takes it up again). Needed only for a change at the same step:
-    /// a world at another step or time, or with other counts, is taken up anyway.
+    /// a world at another step or time, or with other counts, is taken up anyway. A lazy
+    /// stepper's world must have been brought up to date ([`Stepper::sync`]) before the change:
+    /// [`edit_world`] does both.
     fn reload(&mut self) {}
 
     /// Bytes moved between the host and the stepper's device so far, (up, down); `None` for
@@ -108,6 +110,21 @@ pub trait Stepper {
     fn profile(&self) -> Option<Profile> {
         None
     }
+}
+
+/// Changes `world` between two `advance`s of `stepper`: brings the world up to date from the
+/// stepper's device, lets `edit` change it, and has the stepper take it up again at its next
+/// step. The one way to change a world a stepper is running (a load the caller applies, a
+/// parameter it sets).
+pub fn edit_world(
+    stepper: &mut dyn Stepper,
+    world: &mut World,
+    edit: &mut dyn FnMut(&mut World),
+) -> Result<(), StepperError> {
+    stepper.sync(world)?;
+    edit(world);
+    stepper.reload();
+    Ok(())
 }
 
 /// What a stepper measures of where its time goes ([`Stepper::set_profiling`]).

@@ -3,10 +3,11 @@
 //! [`icetank_core::calibration`] at the case's own resolution. A calibration takes minutes, so
 //! its result is cached on disk, keyed by everything it depends on.
 
-use crate::case::Case;
+use crate::case::{Backend, Case};
 use crate::error::IoError;
 use icetank_core::bonds::BondParameters;
 use icetank_core::calibration::{Report, Specimen, Targets, calibrate_reporting};
+use icetank_core::stepper::{CpuStepper, Stepper};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -43,6 +44,10 @@ pub struct CalibrationRecord {
     pub iterations: usize,
     /// Wall time the calibration took when it ran, s.
     pub wall_s: f64,
+    /// The stepper the virtual tests ran on: the case's `run.backend` (the two backends
+    /// differ at the rounding level, so each has its own calibrations).
+    #[serde(default)]
+    pub backend: Backend,
 }
 
 /// The bonds a case runs with, and where their strengths came from.
@@ -105,15 +110,19 @@ fn targets(case: &Case) -> Option<Targets> {
     Some(Targets { flexural: t.flexural_strength, compressive: t.compressive_strength, modulus: t.elastic_modulus })
 }
 
-fn key(start: &BondParameters, s: &Specimen, t: &Targets) -> String {
-    // A modulus target is appended only when given, so the entries of strength-only
-    // calibrations keep their keys.
+fn key(start: &BondParameters, s: &Specimen, t: &Targets, backend: Backend) -> String {
+    // A modulus target and the gpu backend are appended only when given, so the entries of
+    // strength-only calibrations on the CPU keep their keys.
     let modulus = t.modulus.map_or(String::new(), |e| format!(" modulus_target={e:?} plate={PLATE_METHOD}"));
+    let backend = match backend {
+        Backend::Cpu => "",
+        Backend::Gpu => " backend=gpu",
+    };
     format!(
         "{METHOD} method={} cantilever_ratio={:?} loading_time={:?} water_density={:?} \
          radius={:?} layers={} span_ratio={:?} width_ratio={:?} speed={:?} density={:?} \
          modulus={:?} poisson={:?} friction={:?} radius_multiplier={:?} damping={:?} \
-         start_normal={:?} start_shear={:?} flexural={:?} compressive={:?} tolerance={TOLERANCE:?}{modulus}",
+         start_normal={:?} start_shear={:?} flexural={:?} compressive={:?} tolerance={TOLERANCE:?}{modulus}{backend}",
         s.method.as_str(),
         s.cantilever_ratio,
         s.loading_time,
@@ -156,23 +165,35 @@ fn read_cached(path: &Path, key: &str) -> Option<CalibrationRecord> {
 /// gives its bond strengths or the calibration is cached): lets a caller say it will take a while.
 pub fn pending_calibration(case: &Case, radius: f64, layers: u32) -> Option<PathBuf> {
     let t = targets(case)?;
-    let k = key(&given(case), &specimen(case, radius, layers), &t);
+    let k = key(&given(case), &specimen(case, radius, layers), &t, case.run.backend);
     let path = cache_file(&k);
     read_cached(&path, &k).is_none().then_some(path)
 }
 
 /// The bond parameters of a case at element radius `radius` and `layers` layers: as given, or
-/// calibrated (from the cache when it holds this calibration).
+/// calibrated (from the cache when it holds this calibration). A calibration that has to run
+/// runs on the CPU; one on the gpu backend must be in the cache already
+/// ([`resolve_bonds_reporting`] with the program's GPU stepper puts it there).
 pub fn resolve_bonds(case: &Case, radius: f64, layers: u32) -> Result<ResolvedBonds, IoError> {
-    resolve_bonds_reporting(case, radius, layers, &mut |_| {})
+    if case.run.backend == Backend::Gpu && pending_calibration(case, radius, layers).is_some() {
+        return Err(IoError::Other(
+            "ice.material.calibrate: the calibration of this case on the gpu backend (run.backend) is not cached, \
+             and building the case does not open a GPU: calibrate it first with the GPU's stepper (`icetank check` \
+             and `icetank run` do so before they build)"
+                .into(),
+        ));
+    }
+    resolve_bonds_reporting(case, radius, layers, &mut CpuStepper, &mut |_| {})
 }
 
-/// [`resolve_bonds`], telling `report` of each virtual test and iteration of a calibration that
-/// has to run.
+/// [`resolve_bonds`], running a calibration that has to run on `stepper` (that of the case's
+/// `run.backend`: the cache keeps the backends' calibrations apart) and telling `report` of
+/// each virtual test and iteration.
 pub fn resolve_bonds_reporting(
     case: &Case,
     radius: f64,
     layers: u32,
+    stepper: &mut dyn Stepper,
     report: &mut dyn FnMut(Report),
 ) -> Result<ResolvedBonds, IoError> {
     let start = given(case);
@@ -180,7 +201,7 @@ pub fn resolve_bonds_reporting(
         return Ok(ResolvedBonds { bonds: start, calibration: None });
     };
     let s = specimen(case, radius, layers);
-    let k = key(&start, &s, &t);
+    let k = key(&start, &s, &t, case.run.backend);
     let path = cache_file(&k);
     if let Some(r) = read_cached(&path, &k) {
         let bonds = BondParameters {
@@ -192,7 +213,7 @@ pub fn resolve_bonds_reporting(
         return Ok(ResolvedBonds { bonds, calibration: Some((r, path, true)) });
     }
     let started = std::time::Instant::now();
-    let c = calibrate_reporting(start, &s, &t, TOLERANCE, MAX_ITERATIONS, report)
+    let c = calibrate_reporting(start, &s, &t, TOLERANCE, MAX_ITERATIONS, stepper, report)
         .map_err(|e| IoError::Other(format!("the calibration of the ice material failed: {e}")))?;
     let record = CalibrationRecord {
         key: k,
@@ -209,6 +230,7 @@ pub fn resolve_bonds_reporting(
         target_modulus_pa: t.modulus,
         iterations: c.iterations.len(),
         wall_s: started.elapsed().as_secs_f64(),
+        backend: case.run.backend,
     };
     if !c.converged {
         return Err(IoError::Other(format!(
@@ -269,17 +291,18 @@ mod tests {
     #[test]
     fn the_cache_key_covers_every_input_and_is_checked_on_read() {
         let (b, s, t) = inputs();
-        let k = key(&b, &s, &t);
+        let k = key(&b, &s, &t, Backend::Cpu);
         let changed = [
-            key(&BondParameters { modulus: 7.6e6, ..b }, &s, &t),
-            key(&BondParameters { friction: 0.3, ..b }, &s, &t),
-            key(&BondParameters { damping_ratio: 0.1, ..b }, &s, &t),
-            key(&b, &Specimen { layers: 5, ..s }, &t),
-            key(&b, &Specimen { radius: 0.0051, ..s }, &t),
-            key(&b, &Specimen { density: 920.0, ..s }, &t),
-            key(&b, &s, &Targets { flexural: Some(33.5e3), ..t }),
-            key(&b, &s, &Targets { compressive: Some(55e3), ..t }),
-            key(&b, &s, &Targets { modulus: Some(60e6), ..t }),
+            key(&BondParameters { modulus: 7.6e6, ..b }, &s, &t, Backend::Cpu),
+            key(&BondParameters { friction: 0.3, ..b }, &s, &t, Backend::Cpu),
+            key(&BondParameters { damping_ratio: 0.1, ..b }, &s, &t, Backend::Cpu),
+            key(&b, &Specimen { layers: 5, ..s }, &t, Backend::Cpu),
+            key(&b, &Specimen { radius: 0.0051, ..s }, &t, Backend::Cpu),
+            key(&b, &Specimen { density: 920.0, ..s }, &t, Backend::Cpu),
+            key(&b, &s, &Targets { flexural: Some(33.5e3), ..t }, Backend::Cpu),
+            key(&b, &s, &Targets { compressive: Some(55e3), ..t }, Backend::Cpu),
+            key(&b, &s, &Targets { modulus: Some(60e6), ..t }, Backend::Cpu),
+            key(&b, &s, &t, Backend::Gpu),
         ];
         for c in &changed {
             assert_ne!(c, &k);
@@ -302,6 +325,7 @@ mod tests {
             target_modulus_pa: None,
             iterations: 3,
             wall_s: 1.0,
+            backend: Backend::Cpu,
         };
         store(&path, &record).unwrap();
         assert_eq!(read_cached(&path, &k), Some(record));

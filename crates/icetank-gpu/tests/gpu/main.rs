@@ -3,6 +3,7 @@
 //! steppers through one harness.
 
 mod against_cpu;
+mod calibration_on_both;
 mod harness;
 mod motion_ring;
 mod physics_on_both;
