@@ -410,8 +410,8 @@ fn run_tests(
     })
 }
 
-/// Every virtual test of the final material, each as `<test>.png` (its curve) and `<test>.json`
-/// (its numbers).
+/// Every virtual test of the final material, each as `<test>.png` (its curve), `<test>.csv`
+/// (the curve's samples, SI) and `<test>.json` (its numbers).
 fn write_curves(
     dir: &std::path::Path,
     bonds: icetank_core::bonds::BondParameters,
@@ -423,38 +423,49 @@ fn write_curves(
     let wanted = |name: &str| only.is_empty() || only.iter().any(|t| t == name);
     std::fs::create_dir_all(dir).map_err(|e| Failure::Run(format!("{}: {e}", dir.display())))?;
     let run = |e: icetank_core::stepper::StepperError| Failure::Run(e.to_string());
-    // (file stem, numbers, curve, x label, y label)
-    type Test<'a> = (&'a str, serde_json::Value, Vec<(f64, f64)>, &'a str, &'a str);
+    // (file stem, numbers, curve (SI), x label, y label, the curve's CSV header)
+    type Test<'a> = (&'a str, serde_json::Value, Vec<(f64, f64)>, &'a str, &'a str, [&'a str; 2]);
+    const FORCE: [&str; 2] = ["travel_m", "force_n"];
     let mut tests: Vec<Test> = Vec::new();
     if wanted("three-point") {
         let (r, h) = three_point_bending_curve(bonds, s, stepper).map_err(run)?;
-        tests.push(("three_point", serde_json::to_value(r).unwrap_or_default(), h, "tool travel (mm)", "force (N)"));
+        tests.push((
+            "three_point",
+            serde_json::to_value(r).unwrap_or_default(),
+            h,
+            "tool travel (mm)",
+            "force (N)",
+            FORCE,
+        ));
     }
     if wanted("compression") {
         let (r, h) = uniaxial_compression_curve(bonds, s, stepper).map_err(run)?;
-        tests.push(("compression", serde_json::to_value(r).unwrap_or_default(), h, "platen travel (mm)", "force (N)"));
+        tests.push((
+            "compression",
+            serde_json::to_value(r).unwrap_or_default(),
+            h,
+            "platen travel (mm)",
+            "force (N)",
+            FORCE,
+        ));
     }
     for (name, loading) in [("cantilever_down", Loading::Down), ("cantilever_up", Loading::Up)] {
         if wanted(&name.replace('_', "-")) {
             let (r, h) = in_situ_cantilever(bonds, s, loading, true, stepper).map_err(run)?;
-            tests.push((name, serde_json::to_value(r).unwrap_or_default(), h, "tip travel (mm)", "force (N)"));
+            tests.push((name, serde_json::to_value(r).unwrap_or_default(), h, "tip travel (mm)", "force (N)", FORCE));
         }
     }
     if wanted("plate") {
         let (r, h) = plate_deflection(bonds, s, stepper).map_err(run)?;
-        let h: Vec<(f64, f64)> = h.into_iter().map(|(t, w)| (t * 1e-3, w)).collect();
-        tests.push((
-            "plate",
-            serde_json::to_value(r).unwrap_or_default(),
-            h,
-            "time (s)",
-            "deflection under the load (m)",
-        ));
+        let numbers = serde_json::to_value(r).unwrap_or_default();
+        tests.push(("plate", numbers, h, "time (s)", "deflection under the load (m)", ["time_s", "deflection_m"]));
     }
     let mut written = serde_json::Map::new();
-    for (name, numbers, curve, x, y) in tests {
+    for (name, numbers, curve, x, y, header) in tests {
         let png = dir.join(format!("{name}.png"));
-        let mm: Vec<(f64, f64)> = curve.iter().map(|p| (p.0 * 1e3, p.1)).collect();
+        // Travel is drawn in mm, the plate's time in s.
+        let x_scale = if name == "plate" { 1.0 } else { 1e3 };
+        let mm: Vec<(f64, f64)> = curve.iter().map(|p| (p.0 * x_scale, p.1)).collect();
         let get = |k: &str| numbers.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
         let title = if name == "plate" {
             format!(
@@ -472,9 +483,21 @@ fn write_curves(
         )
         .map_err(|e| Failure::Run(e.to_string()))?;
         std::fs::write(&json, text).map_err(|e| Failure::Run(format!("{}: {e}", json.display())))?;
+        write_curve_csv(&dir.join(format!("{name}.csv")), header, &curve)?;
         written.insert(name.to_string(), numbers);
     }
     Ok(written)
+}
+
+/// A test's curve as CSV: the header, then one (x, y) sample a row, as the test recorded it.
+fn write_curve_csv(path: &std::path::Path, header: [&str; 2], curve: &[(f64, f64)]) -> CliResult<()> {
+    let fail = |e: csv::Error| Failure::Run(format!("{}: {e}", path.display()));
+    let mut out = csv::Writer::from_path(path).map_err(fail)?;
+    out.write_record(header).map_err(fail)?;
+    for &(x, y) in curve {
+        out.write_record([x.to_string(), y.to_string()]).map_err(fail)?;
+    }
+    out.flush().map_err(|e| Failure::Run(format!("{}: {e}", path.display())))
 }
 
 impl Outcome {

@@ -743,7 +743,7 @@ fn the_version_names_the_commit_the_backends_and_the_kernel() {
     }
 }
 
-/// `calibrate --curves` writes every virtual test of the material as a curve and its numbers:
+/// `calibrate --curves` writes every virtual test of the material as a curve (PNG, CSV) and its numbers:
 /// the basin's in-situ cantilever (both ways) and plate test, and the tests in air.
 #[test]
 fn calibrate_writes_the_curve_and_numbers_of_every_virtual_test() {
@@ -768,6 +768,16 @@ fn calibrate_writes_the_curve_and_numbers_of_every_virtual_test() {
             serde_json::from_str(&std::fs::read_to_string(d.join(format!("{test}.json"))).unwrap()).unwrap();
         let key = if test == "plate" { "modulus" } else { "strength" };
         assert!(v["result"][key].as_f64().unwrap() > 0.0, "{test}: {v}");
+        // The curve's samples, in SI: the peak force is the largest of them.
+        let csv = std::fs::read_to_string(d.join(format!("{test}.csv"))).unwrap();
+        let mut lines = csv.lines();
+        let header = if test == "plate" { "time_s,deflection_m" } else { "travel_m,force_n" };
+        assert_eq!(lines.next(), Some(header), "{test}.csv");
+        let ys: Vec<f64> = lines.map(|l| l.split(',').nth(1).unwrap().parse().unwrap()).collect();
+        assert!(ys.len() > 10, "{test}.csv: {} samples", ys.len());
+        if test != "plate" {
+            assert_eq!(ys.iter().copied().fold(f64::MIN, f64::max), v["result"]["peak_force"].as_f64().unwrap());
+        }
     }
     // --tests picks the tests that run (once) and whose curves are written.
     let some = tmp("curves-some");

@@ -143,9 +143,20 @@ fn start_test(stepper: &mut dyn Stepper) {
 /// A test's history: (tool travel, m; force on the tool along the loading direction, N).
 pub type Curve = Vec<(Real, Real)>;
 
-/// Runs the loading until the specimen has failed; returns the history of (tool displacement,
-/// force on the tool along the loading direction), and the travel at which the specimen came
-/// apart where it did. Failed: the specimen has come apart between
+/// What [`load_until_failure`] saw.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Loaded {
+    /// (tool travel, m; force on the tool along the loading direction, N), a sample every
+    /// [`SAMPLE_STEPS`] steps.
+    pub curve: Curve,
+    /// The travel at which the specimen came apart, m, where it did.
+    pub parted: Option<Real>,
+    /// The travel at the first sample that found a bond broken, m: the end of the elastic
+    /// loading.
+    pub first_break: Option<Real>,
+}
+
+/// Runs the loading until the specimen has failed; returns its history ([`Loaded`]). Failed: the specimen has come apart between
 /// the two groups of elements `pieces` names (slots: a beam's tip and its clamped root, its
 /// ends over the two supports), the history ending with the sample that found it so; or bonds
 /// have broken and the force has stayed below 40 % of its peak while the tool moved a further
@@ -161,8 +172,9 @@ pub fn load_until_failure(
     axis: Vec3,
     max_travel: Real,
     pieces: Option<(&[usize], &[usize])>,
-) -> Result<(Curve, Option<Real>), StepperError> {
+) -> Result<Loaded, StepperError> {
     let mut history = Vec::new();
+    let mut first_break = None;
     let mut peak: (Real, Real) = (0.0, 0.0);
     let mut low_since: Option<Real> = None;
     let start = w.structures[0].position;
@@ -170,14 +182,17 @@ pub fn load_until_failure(
     let broken_before = w.broken;
     let mut broken_checked = w.broken;
     loop {
-        stepper.advance(w, 10, &mut [])?;
+        stepper.advance(w, SAMPLE_STEPS, &mut [])?;
         let travel = (w.structures[0].position - start).dot(axis);
         let f = -w.structures[0].load.force.dot(axis);
         history.push((travel, f));
+        if w.broken > broken_before && first_break.is_none() {
+            first_break = Some(travel);
+        }
         if let Some((a, b)) = pieces.filter(|_| w.broken > broken_checked) {
             broken_checked = w.broken;
             if !joined(w, a, b) {
-                return Ok((history, Some(travel)));
+                return Ok(Loaded { curve: history, parted: Some(travel), first_break });
             }
         }
         if f > peak.1 {
@@ -186,13 +201,13 @@ pub fn load_until_failure(
         if w.broken > broken_before && f < 0.4 * peak.1 {
             let since = *low_since.get_or_insert(travel);
             if travel - since >= 0.25 * peak.0 {
-                return Ok((history, None));
+                return Ok(Loaded { curve: history, parted: None, first_break });
             }
         } else {
             low_since = None;
         }
         if travel > max_travel {
-            return Ok((history, None));
+            return Ok(Loaded { curve: history, parted: None, first_break });
         }
     }
 }
@@ -218,6 +233,24 @@ fn joined(w: &World, a: &[usize], b: &[usize]) -> bool {
     b.iter().any(|&j| roots.contains(&root(&mut parent, j)))
 }
 
+/// Steps between the samples of a test's history ([`load_until_failure`]).
+const SAMPLE_STEPS: u64 = 10;
+
+/// A load cell's response time as a fraction of the test's time to failure.
+const LOAD_CELL_RESPONSE: Real = 0.02;
+
+/// What a load cell reads of a test's force history (sampled every [`SAMPLE_STEPS`] steps of
+/// `dt`): the force averaged over its response time, [`LOAD_CELL_RESPONSE`] of the time the
+/// test took to fail, s. Each bond that breaks sets the specimen ringing (and the tool
+/// rattles on it), and single samples of the contact force then peak far above the load the
+/// specimen carries: 3.44 N against a 2.6 N envelope in three-point bending at 2 layers,
+/// 2.69 N read through this cell (2.77 N through half of it, 2.67 N through 2.5 times it).
+/// A test's strength is the peak of what the cell reads, as a basin's load cell would give.
+fn load_cell(history: &[(Real, Real)], time_to_failure: Real, dt: Real) -> Curve {
+    let window = ((LOAD_CELL_RESPONSE * time_to_failure / (SAMPLE_STEPS as Real * dt)).round() as usize).max(1);
+    moving_average(history, window)
+}
+
 /// The force of a (travel, force) history averaged over `window` samples centred on each
 /// sample (fewer at the ends).
 fn moving_average(h: &[(Real, Real)], window: usize) -> Vec<(Real, Real)> {
@@ -230,10 +263,28 @@ fn moving_average(h: &[(Real, Real)], window: usize) -> Vec<(Real, Real)> {
         .collect()
 }
 
-/// Slope of force against displacement between 20 % and 60 % of the peak, N/m.
-fn elastic_slope(h: &[(Real, Real)], peak: Real) -> Real {
-    let pts: Vec<&(Real, Real)> =
-        h.iter().take_while(|p| p.1 < 0.999 * peak).filter(|p| p.1 >= 0.2 * peak && p.1 <= 0.6 * peak).collect();
+/// The travel at the history's largest force, m.
+fn peak_travel(h: &[(Real, Real)]) -> Real {
+    h.iter().fold((0.0, Real::NEG_INFINITY), |best, p| if p.1 > best.1 { *p } else { best }).0
+}
+
+/// Slope of force against displacement between 20 % and 60 % of the peak, N/m, over the
+/// elastic loading: the samples before the first bond broke (`elastic_end`, the travel there),
+/// or where fewer than two of those lie in that band, all before the peak. After the first
+/// break the force dips and rings (and, read through the load cell, bends): the band of a
+/// beam that first breaks at half its peak would take in the ringing and the softened beam.
+/// Three-point bending at 4 layers gave E = 5.26 MPa so, 7.5 MPa without them (E_p = 7.5 MPa).
+fn elastic_slope(h: &[(Real, Real)], peak: Real, elastic_end: Option<Real>) -> Real {
+    let band = |end: Real| -> Vec<&(Real, Real)> {
+        h.iter()
+            .take_while(|p| p.1 < 0.999 * peak && p.0 < end)
+            .filter(|p| p.1 >= 0.2 * peak && p.1 <= 0.6 * peak)
+            .collect()
+    };
+    let mut pts = band(elastic_end.unwrap_or(Real::INFINITY));
+    if pts.len() < 2 {
+        pts = band(Real::INFINITY);
+    }
     if pts.len() < 2 {
         return 0.0;
     }
@@ -321,9 +372,11 @@ pub fn three_point_bending_curve(
     };
     let (left, right) = (end(&|x| x <= -0.5 * span), end(&|x| x >= 0.5 * span));
     start_test(stepper);
-    let (hist, parted) = load_until_failure(&mut w, stepper, -Vec3::Z, 0.2 * span, Some((&left, &right)))?;
+    let loaded = load_until_failure(&mut w, stepper, -Vec3::Z, 0.2 * span, Some((&left, &right)))?;
+    let parted = loaded.parted;
+    let hist = load_cell(&loaded.curve, parted.unwrap_or_else(|| peak_travel(&loaded.curve)) / s.speed, w.params.dt);
     let peak = hist.iter().map(|p| p.1).fold(0.0, Real::max);
-    let k = elastic_slope(&hist, peak);
+    let k = elastic_slope(&hist, peak, loaded.first_break);
     let result = TestResult {
         strength: 3.0 * peak * span / (2.0 * b * h * h),
         modulus: k * span.powi(3) / (4.0 * b * h.powi(3)),
@@ -390,9 +443,10 @@ pub fn uniaxial_compression_curve(
     let width =
         effective_width(&w.particles.positions, s.radius, s.layers, x_lo + 2.0 * s.radius, x_hi - 2.0 * s.radius);
     start_test(stepper);
-    let (hist, _) = load_until_failure(&mut w, stepper, -Vec3::X, 0.1 * length, None)?;
+    let loaded = load_until_failure(&mut w, stepper, -Vec3::X, 0.1 * length, None)?;
+    let hist = load_cell(&loaded.curve, peak_travel(&loaded.curve) / s.speed, w.params.dt);
     let peak = hist.iter().map(|p| p.1).fold(0.0, Real::max);
-    let k = elastic_slope(&hist, peak);
+    let k = elastic_slope(&hist, peak, loaded.first_break);
     let area = width * h;
     let result = TestResult {
         strength: peak / area,
@@ -588,16 +642,15 @@ pub fn cantilever_at(
     let clamped: Vec<usize> =
         (0..w.particles.len()).filter(|&i| w.particles.kinds[i] == crate::particles::ParticleKind::Clamped).collect();
     let travel = 3.0 * speed * s.loading_time + 0.5 * h;
-    let (hist, parted) = load_until_failure(&mut w, stepper, dir, travel, Some((&tip, &clamped)))?;
+    let loaded = load_until_failure(&mut w, stepper, dir, travel, Some((&tip, &clamped)))?;
+    let parted = loaded.parted;
     // The tool rattles on the tip once bonds fail (the beam rings, the tip leaves the tool and
-    // is struck again): single samples then peak at several times the beam's load. A load cell
-    // sees the force averaged over its response time; the peak is taken of the force averaged
-    // over 2 % of the loading time.
-    let dt_sample = 10.0 * w.params.dt;
-    let window = ((0.02 * s.loading_time / dt_sample).round() as usize).max(1);
-    let hist = moving_average(&hist, window);
+    // is struck again): single samples then peak at several times the beam's load. The tool's
+    // speed is set to break the beam in its loading time, and the load cell's response is
+    // taken of that.
+    let hist = load_cell(&loaded.curve, s.loading_time, w.params.dt);
     let peak = hist.iter().map(|p| p.1).fold(0.0, Real::max);
-    let k = elastic_slope(&hist, peak);
+    let k = elastic_slope(&hist, peak, loaded.first_break);
     let result = TestResult {
         strength: 6.0 * peak * length / (b * h * h),
         modulus: 4.0 * k * length.powi(3) / (b * h.powi(3)),
@@ -1018,6 +1071,40 @@ mod tests {
         // A bracket: between its closest pair.
         let between = next_strength(&[(10.0, 20.0), (15.0, 25.0), (25.0, 45.0), (30.0, 55.0)], 30.0, 55.0, 30.0);
         assert!((between - 17.5).abs() < 1e-12, "{between}");
+    }
+
+    /// Three-point bending at 2 layers fails progressively: after the first bonds break at
+    /// mid-span the beam carries about 2.5 N until its ends part. Every bond that breaks sets
+    /// it ringing, and single samples of the tool's force then reach 3.44 N, 1.36 times the
+    /// force of the loading's last quarter; σ_f was taken of those (27.5 kPa, at every tool
+    /// speed from 2.5 to 5 mm/s). Read through the load cell it is 21.3 kPa, 1.06 times.
+    #[test]
+    fn three_point_bending_reads_the_beams_load_not_its_ringing() {
+        let s = Specimen { method: Method::ThreePoint, ..Specimen::new(crate::lattice::radius_for_layers(0.03, 2), 2) };
+        let b = BondParameters { modulus: 1.4901e6, ..bonds(17.5e3) };
+        let (r, hist) = three_point_bending_curve(b, &s, &mut CpuStepper).unwrap();
+        assert!(r.failure_travel > 0.0, "the beam did not part: {r:?}");
+        let last: Vec<Real> = hist.iter().filter(|p| p.0 >= 0.75 * r.failure_travel).map(|p| p.1).collect();
+        let carried = last.iter().sum::<Real>() / last.len() as Real;
+        eprintln!("peak {:.3} N, carried {carried:.3} N, σ_f {:.0} Pa", r.peak_force, r.strength);
+        assert!(r.peak_force <= 1.15 * carried, "peak {} N against {carried} N carried", r.peak_force);
+        // The peak is still the beam's: above what it carried at the end.
+        assert!(r.peak_force > carried);
+    }
+
+    #[test]
+    fn the_elastic_slope_ends_where_the_first_bond_breaks() {
+        // Linear at 1000 N/m to 5 N at 5 mm, where the first bond breaks (half the peak), then
+        // dips to 2 N and climbs at 500 N/m to the 10 N peak at 15 mm, as the 4-layer beam.
+        let mut h: Curve = (0..=50).map(|i| (i as Real * 1e-4, i as Real * 0.1)).collect();
+        h.push((5.1e-3, 2.0));
+        h.extend((0..=100).map(|i| (5.0e-3 + i as Real * 1e-4, 5.0 + i as Real * 0.05)));
+        let k = elastic_slope(&h, 10.0, Some(5.05e-3));
+        assert!((k / 1000.0 - 1.0).abs() < 1e-9, "{k} N/m");
+        // Through the break, the band takes in the dip and the softened beam.
+        assert!(elastic_slope(&h, 10.0, None) < 900.0);
+        // A first break below the band leaves too few samples: all before the peak count.
+        assert_eq!(elastic_slope(&h, 10.0, Some(1e-4)), elastic_slope(&h, 10.0, None));
     }
 
     #[test]
