@@ -145,8 +145,8 @@ pub struct CalibrateArgs {
     /// Water density of the in-situ tests, kg/m³.
     #[arg(long, default_value_t = 1035.0)]
     water_density: f64,
-    /// Write each test's curve (PNG) and numbers (JSON) of the final material into this folder
-    /// (runs the tests once more).
+    /// Write each test's curve (PNG, and its samples as CSV in SI units) and numbers (JSON) of the
+    /// final material into this folder (runs the tests once more).
     #[arg(long)]
     curves: Option<PathBuf>,
     /// With --curves: only these tests (three-point, compression, cantilever-down,
