@@ -156,8 +156,8 @@ pub struct Loaded {
     pub first_break: Option<Real>,
 }
 
-/// Runs the loading until the specimen has failed; returns its history ([`Loaded`]). Failed: the specimen has come apart between
-/// the two groups of elements `pieces` names (slots: a beam's tip and its clamped root, its
+/// Runs the loading until the specimen has failed; returns its history ([`Loaded`]). Failed:
+/// the specimen has come apart between the two groups of elements `pieces` names (slots: a beam's tip and its clamped root, its
 /// ends over the two supports), the history ending with the sample that found it so; or bonds
 /// have broken and the force has stayed below 40 % of its peak while the tool moved a further
 /// quarter of its travel at the peak. (A momentary dip — a bond breaking under the tool,
@@ -312,9 +312,10 @@ pub fn effective_width(positions: &[Vec3], radius: Real, layers: u32, x0: Real, 
 
 /// Three-point bending of a beam (span S = span_ratio·h, width b = width_ratio·h) on two
 /// fixed rigid cylinders, loaded at mid-span by a rigid cylinder moving down at `speed`.
-/// σ_f = 3 F_max S / (2 b h²); E from the slope k of the linear part, E = k S³ / (4 b h³)
-/// (the tool displacement includes the contact compliance, so this E is a lower bound); b is
-/// the beam's [`effective_width`].
+/// σ_f = 3 F_max S / (2 b h²) from the peak the load cell reads; E from the slope k of the
+/// loading before the first bond breaks, E = k S³ / (4 b h³) (the tool's travel includes the
+/// rollers' contact compliance, yet at 2 and 3 layers this E is above the plate test's, not
+/// examined: docs/calibration.md); b is the beam's [`effective_width`].
 pub fn three_point_bending(
     bonds: BondParameters,
     s: &Specimen,
@@ -564,8 +565,7 @@ fn in_situ_cantilever_from(
     for _ in 0..3 {
         let (result, hist) = cantilever_at(bonds, s, loading, water, speed, stepper)?;
         // The time to failure: to the tip's parting from the root, else to the peak.
-        let peak_travel = hist.iter().fold((0.0, 0.0), |best: (Real, Real), p| if p.1 > best.1 { *p } else { best }).0;
-        let travel = if result.failure_travel > 0.0 { result.failure_travel } else { peak_travel };
+        let travel = if result.failure_travel > 0.0 { result.failure_travel } else { peak_travel(&hist) };
         let took = travel / speed;
         if (took / s.loading_time - 1.0).abs() <= 0.25 || took <= 0.0 {
             return Ok((result, hist));
