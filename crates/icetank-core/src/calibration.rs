@@ -149,7 +149,8 @@ pub struct Loaded {
     /// (tool travel, m; force on the tool along the loading direction, N), a sample every
     /// [`SAMPLE_STEPS`] steps.
     pub curve: Curve,
-    /// The travel at which the specimen came apart, m, where it did.
+    /// The travel at which the specimen came apart, m, where it did: its pieces no longer
+    /// joined, or joined through one layer of the sheet alone ([`severed`]).
     pub parted: Option<Real>,
     /// The travel at the first sample that found a bond broken, m: the end of the elastic
     /// loading.
@@ -157,15 +158,17 @@ pub struct Loaded {
 }
 
 /// Runs the loading until the specimen has failed; returns its history ([`Loaded`]). Failed:
-/// the specimen has come apart between the two groups of elements `pieces` names (slots: a beam's tip and its clamped root, its
-/// ends over the two supports), the history ending with the sample that found it so; or bonds
-/// have broken and the force has stayed below 40 % of its peak while the tool moved a further
-/// quarter of its travel at the peak. (A momentary dip — a bond breaking under the tool,
-/// ringing — is not a failure: the loading to the peak lasts many periods of the specimen, so a
-/// quarter of it outlasts them.) What the tool feels after the pieces part is no longer the
-/// specimen's strength: a broken beam pressed on levers its broken face against the sheet it
-/// came from and jams there, for forces up to twice its failure load (the in-situ cantilever
-/// at 2 layers), which a basin's test does not count either.
+/// the specimen has come apart between the two groups of elements `pieces` names (slots: a
+/// beam's tip and its clamped root, its ends over the two supports), the history ending with
+/// the sample that found it so ([`severed`]: joined through one layer of the sheet at most);
+/// or bonds have broken and the force has stayed below 40 % of its peak while the tool moved a
+/// further quarter of its travel at the peak. (A momentary dip — a bond breaking under the
+/// tool, ringing — is not a failure: the loading to the peak lasts many periods of the
+/// specimen, so a quarter of it outlasts them.) What the tool feels after the pieces part is no
+/// longer the specimen's strength: a broken beam pressed on levers its broken face against the
+/// sheet it came from and jams there, for forces up to twice its failure load (the in-situ
+/// cantilever at 2 layers) and four times (at 4 layers, hanging from its bottom layer), which a
+/// basin's test does not count either.
 pub fn load_until_failure(
     w: &mut World,
     stepper: &mut dyn Stepper,
@@ -181,6 +184,7 @@ pub fn load_until_failure(
     // Failures count from the start of the loading (a floating specimen may crack settling).
     let broken_before = w.broken;
     let mut broken_checked = w.broken;
+    let layers = layers_of(w);
     loop {
         stepper.advance(w, SAMPLE_STEPS, &mut [])?;
         let travel = (w.structures[0].position - start).dot(axis);
@@ -191,7 +195,7 @@ pub fn load_until_failure(
         }
         if let Some((a, b)) = pieces.filter(|_| w.broken > broken_checked) {
             broken_checked = w.broken;
-            if !joined(w, a, b) {
+            if severed(w, &layers, a, b) {
                 return Ok(Loaded { curve: history, parted: Some(travel), first_break });
             }
         }
@@ -212,10 +216,35 @@ pub fn load_until_failure(
     }
 }
 
-/// Whether intact bonds still join some element of `a` to some element of `b` (slots).
-/// A union–find over the bonds, written here: the specimens hold at most a few thousand
-/// elements, and it runs only at a sample after a bond broke.
-fn joined(w: &World, a: &[usize], b: &[usize]) -> bool {
+/// The layer of the sheet each element lies in (0 at the bottom), from its height now: a
+/// specimen's layers lie 2√(2/3) R apart ([`crate::lattice::LAYER_RATIO`]).
+fn layers_of(w: &World) -> Vec<u32> {
+    let p = &w.particles;
+    let bottom = p.positions.iter().map(|x| x.z).fold(Real::INFINITY, Real::min);
+    let spacing = 2.0 * p.radii.iter().copied().fold(0.0, Real::max) * crate::lattice::LAYER_RATIO;
+    p.positions.iter().map(|x| ((x.z - bottom) / spacing).round().max(0.0) as u32).collect()
+}
+
+/// Whether the pieces `a` and `b` (slots) of a specimen whose elements lie in `layers`
+/// ([`layers_of`]) have come apart: no intact bonds join them, or, in a sheet of more than one
+/// layer, they are joined through one layer alone. One layer of bonds is a hinge: it holds the
+/// broken piece as a tie but carries none of the section's bending moment, and the load the
+/// tool feels from then on is the broken piece jamming on the face it broke from. At 4 layers
+/// the in-situ cantilever loaded down hangs from its bottom layer at the peak of its load; the
+/// force then falls to 40 % of it within 0.04 mm of travel and climbs to four times it, the
+/// broken beam levered against the root sheet, before the bottom layer tears.
+fn severed(w: &World, layers: &[u32], a: &[usize], b: &[usize]) -> bool {
+    let deepest = layers.iter().copied().max().unwrap_or(0);
+    if !joined(w, a, b, |_| true) {
+        return true;
+    }
+    deepest > 0 && (0..=deepest).any(|l| !joined(w, a, b, |i| layers[i] != l))
+}
+
+/// Whether intact bonds between the elements that `keep` keeps join some element of `a` to
+/// some element of `b` (slots). A union–find over the bonds, written here: the specimens hold
+/// at most a few thousand elements, and it runs only at a sample after a bond broke.
+fn joined(w: &World, a: &[usize], b: &[usize], keep: impl Fn(usize) -> bool) -> bool {
     fn root(parent: &mut [usize], mut i: usize) -> usize {
         while parent[i] != i {
             parent[i] = parent[parent[i]];
@@ -226,11 +255,15 @@ fn joined(w: &World, a: &[usize], b: &[usize]) -> bool {
     let mut parent: Vec<usize> = (0..w.particles.len()).collect();
     let bonds = &w.bonds;
     for k in (0..bonds.len()).filter(|&k| bonds.intact[k]) {
-        let (x, y) = (root(&mut parent, bonds.a[k] as usize), root(&mut parent, bonds.b[k] as usize));
-        parent[x] = y;
+        let (i, j) = (bonds.a[k] as usize, bonds.b[k] as usize);
+        if keep(i) && keep(j) {
+            let (x, y) = (root(&mut parent, i), root(&mut parent, j));
+            parent[x] = y;
+        }
     }
-    let roots: std::collections::BTreeSet<usize> = a.iter().map(|&i| root(&mut parent, i)).collect();
-    b.iter().any(|&j| roots.contains(&root(&mut parent, j)))
+    let roots: std::collections::BTreeSet<usize> =
+        a.iter().filter(|&&i| keep(i)).map(|&i| root(&mut parent, i)).collect();
+    b.iter().filter(|&&j| keep(j)).any(|&j| roots.contains(&root(&mut parent, j)))
 }
 
 /// Steps between the samples of a test's history ([`load_until_failure`]).
@@ -1251,6 +1284,67 @@ mod tests {
         eprintln!("cantilever calibration: σ_f {path:?}, σ_b {:.0} Pa", c.bonds.normal_strength);
         assert!(c.converged, "{path:?}");
         assert!((c.bending.strength / target - 1.0).abs() <= 0.03);
+    }
+
+    /// A bonded strip of `layers` layers, 12 R long along x, and its two halves (slots).
+    fn strip(layers: u32) -> (World, Vec<usize>, Vec<usize>) {
+        let r = 0.005;
+        let mut w = world_for(bonds(1e5));
+        let sites = hcp_block(24.0 * r, 8.0 * r, r, layers);
+        add_bonded_sites(&mut w.particles, &mut w.bonds, &sites, r, layers, 900.0, 0.0, Vec3::ZERO, 0);
+        let x = |i: usize| w.particles.positions[i].x;
+        let (left, right) = (
+            (0..w.particles.len()).filter(|&i| x(i) < 4.0 * r).collect(),
+            (0..w.particles.len()).filter(|&i| x(i) > 20.0 * r).collect(),
+        );
+        (w, left, right)
+    }
+
+    /// Breaks the strip's bonds across x = 12.5 R (between two columns of sites) that `pick` picks (by the layers of their two
+    /// ends and the height of the bond's middle); returns how many it broke.
+    fn cut(w: &mut World, pick: impl Fn(u32, u32, Real) -> bool) -> usize {
+        let layers = layers_of(w);
+        let mid = 12.5 * 0.005;
+        let mut broke = 0;
+        for k in 0..w.bonds.len() {
+            let (i, j) = (w.bonds.a[k] as usize, w.bonds.b[k] as usize);
+            let (p, q) = (w.particles.positions[i], w.particles.positions[j]);
+            if (p.x - mid) * (q.x - mid) < 0.0 && pick(layers[i], layers[j], 0.5 * (p.y + q.y)) {
+                w.bonds.intact[k] = false;
+                broke += 1;
+            }
+        }
+        broke
+    }
+
+    #[test]
+    fn a_specimen_held_by_one_layer_alone_has_come_apart() {
+        // Two layers, the top one's bonds across the middle broken: the halves still hang
+        // together, but only through the bottom layer's elements, a hinge.
+        let (mut w, left, right) = strip(2);
+        let layers = layers_of(&w);
+        assert_eq!(layers.iter().copied().max(), Some(1));
+        assert!(!severed(&w, &layers, &left, &right), "the intact strip is one piece");
+        assert!(cut(&mut w, |a, b, y| a == 1 && b == 1 && y < 4.0 * 0.005) > 0);
+        assert!(!severed(&w, &layers, &left, &right), "half the top layer still joins both layers");
+        assert!(cut(&mut w, |a, b, _| a == 1 && b == 1) > 0);
+        assert!(joined(&w, &left, &right, |_| true), "the bottom layer still joins the halves");
+        assert!(severed(&w, &layers, &left, &right), "joined through the bottom layer alone");
+        // The same held by the top layer alone.
+        let (mut w, left, right) = strip(3);
+        let layers = layers_of(&w);
+        assert!(cut(&mut w, |a, b, _| a < 2 || b < 2) > 0);
+        assert!(severed(&w, &layers, &left, &right), "joined through the top layer alone");
+        let (mut w, left, right) = strip(3);
+        assert!(cut(&mut w, |a, b, _| a != 1 || b != 1) > 0);
+        assert!(severed(&w, &layers, &left, &right), "joined through the middle layer alone");
+        // A sheet of one layer holds as long as one bond joins its halves.
+        let (mut w, left, right) = strip(1);
+        let layers = layers_of(&w);
+        assert!(cut(&mut w, |_, _, y| y < 3.0 * 0.005) > 0);
+        assert!(!severed(&w, &layers, &left, &right), "a bond across still joins the halves");
+        assert!(cut(&mut w, |_, _, _| true) > 0);
+        assert!(severed(&w, &layers, &left, &right));
     }
 
     #[test]

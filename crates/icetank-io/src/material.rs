@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 pub const TOLERANCE: f64 = 0.03;
 const MAX_ITERATIONS: u32 = 8;
 /// Changes whenever the virtual tests change what they measure, so old cache entries are not used.
-const METHOD: &str = "calibration-v6";
+const METHOD: &str = "calibration-v7";
 /// Changes whenever the plate-deflection test changes what it measures: only the calibrations
 /// with a modulus target run it (v2: the load held until the deflection is steady).
 const PLATE_METHOD: &str = "v2";
