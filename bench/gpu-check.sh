@@ -3,8 +3,9 @@
 # copy target/gpu-check/ (about 16 MB) beside a checkout there, and run.
 #   bench/gpu-check.sh build                  # here: the release binary and the GPU test suite
 #   bench/gpu-check.sh run [STEPS] [WARMUP]   # there: the GPU tests on that GPU, then bench/gpu.sh
-# `run` stops at the first failure; the logs go to $ICETANK_CHECK_LOGS (default
-# target/gpu-check/logs): tests.log, then bench.log with bench/gpu.sh's table and profiles.
+# `run` runs the benches even where a test fails, and exits with the tests' status; the logs
+# go to $ICETANK_CHECK_LOGS (default target/gpu-check/logs): tests.log, then bench.log with
+# bench/gpu.sh's table and profiles.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 dir=target/gpu-check
@@ -36,8 +37,15 @@ for line in sys.stdin:
     # Every test needs the GPU; a missing adapter fails them rather than skipping their GPU half.
     # With the suite's ignored test: the bond pass in rows of workgroups at paper scale (3 min
     # on lavapipe, seconds on a GPU).
-    ICETANK_REQUIRE_GPU=1 "$dir/gpu-tests" --include-ignored --test-threads 2 2>&1 | tee "$logs/tests.log"
+    # A failing test does not stop the benches: a device is lent for minutes, and its figures
+    # are wanted either way; the exit status says whether the tests passed.
+    tests=0
+    ICETANK_REQUIRE_GPU=1 "$dir/gpu-tests" --include-ignored --test-threads 2 2>&1 | tee "$logs/tests.log" || tests=$?
     ICETANK_BIN="$dir/icetank" bench/gpu.sh "${@:2}" 2>&1 | tee "$logs/bench.log"
+    if [ "$tests" -ne 0 ]; then
+      echo "the GPU tests failed (exit $tests): $logs/tests.log" >&2
+      exit "$tests"
+    fi
     ;;
   *)
     echo "usage: bench/gpu-check.sh build | run [STEPS] [WARMUP]" >&2
