@@ -231,7 +231,7 @@ fn layers_of(w: &World) -> Vec<u32> {
 /// broken piece as a tie but carries none of the section's bending moment, and the load the
 /// tool feels from then on is the broken piece jamming on the face it broke from. At 4 layers
 /// the in-situ cantilever loaded down hangs from its bottom layer at the peak of its load; the
-/// force then falls to 40 % of it within 0.04 mm of travel and climbs to four times it, the
+/// force then falls to about 40 % of it within 0.04 mm of travel and climbs to four times it, the
 /// broken beam levered against the root sheet, before the bottom layer tears.
 fn severed(w: &World, layers: &[u32], a: &[usize], b: &[usize]) -> bool {
     let deepest = layers.iter().copied().max().unwrap_or(0);
@@ -1286,7 +1286,8 @@ mod tests {
         assert!((c.bending.strength / target - 1.0).abs() <= 0.03);
     }
 
-    /// A bonded strip of `layers` layers, 12 R long along x, and its two halves (slots).
+    /// A bonded strip of `layers` layers, 24 R long along x, and its two ends (slots: x < 4 R,
+    /// x > 20 R).
     fn strip(layers: u32) -> (World, Vec<usize>, Vec<usize>) {
         let r = 0.005;
         let mut w = world_for(bonds(1e5));
@@ -1300,8 +1301,9 @@ mod tests {
         (w, left, right)
     }
 
-    /// Breaks the strip's bonds across x = 12.5 R (between two columns of sites) that `pick` picks (by the layers of their two
-    /// ends and the height of the bond's middle); returns how many it broke.
+    /// Breaks the strip's bonds across x = 12.5 R (between two columns of sites) that `pick`
+    /// picks (by the layers of their two ends and the y of the bond's middle); returns how many
+    /// it broke.
     fn cut(w: &mut World, pick: impl Fn(u32, u32, Real) -> bool) -> usize {
         let layers = layers_of(w);
         let mid = 12.5 * 0.005;
@@ -1334,9 +1336,11 @@ mod tests {
         let (mut w, left, right) = strip(3);
         let layers = layers_of(&w);
         assert!(cut(&mut w, |a, b, _| a < 2 || b < 2) > 0);
+        assert!(joined(&w, &left, &right, |_| true));
         assert!(severed(&w, &layers, &left, &right), "joined through the top layer alone");
         let (mut w, left, right) = strip(3);
         assert!(cut(&mut w, |a, b, _| a != 1 || b != 1) > 0);
+        assert!(joined(&w, &left, &right, |_| true));
         assert!(severed(&w, &layers, &left, &right), "joined through the middle layer alone");
         // A sheet of one layer holds as long as one bond joins its halves.
         let (mut w, left, right) = strip(1);
