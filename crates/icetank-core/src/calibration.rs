@@ -234,11 +234,11 @@ fn layers_of(w: &World) -> Vec<u32> {
 /// force then falls to about 40 % of it within 0.04 mm of travel and climbs to four times it, the
 /// broken beam levered against the root sheet, before the bottom layer tears.
 fn severed(w: &World, layers: &[u32], a: &[usize], b: &[usize]) -> bool {
-    let deepest = layers.iter().copied().max().unwrap_or(0);
-    if !joined(w, a, b, |_| true) {
-        return true;
+    // Pieces with no bond between them are unjoined without any layer as well.
+    match layers.iter().copied().max().unwrap_or(0) {
+        0 => !joined(w, a, b, |_| true),
+        deepest => (0..=deepest).any(|l| !joined(w, a, b, |i| layers[i] != l)),
     }
-    deepest > 0 && (0..=deepest).any(|l| !joined(w, a, b, |i| layers[i] != l))
 }
 
 /// Whether intact bonds between the elements that `keep` keeps join some element of `a` to
