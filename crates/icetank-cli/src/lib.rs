@@ -421,6 +421,8 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
     let pb = progress_bar(a.quiet);
     let outcome;
     let out;
+    // The warnings said on the terminal before the run; the summary's others come after it.
+    let mut said: Vec<String> = Vec::new();
     if let Some(dir) = &a.resume {
         let case_path = dir.join("case.toml");
         if !case_path.exists() {
@@ -448,6 +450,7 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
                 ran_on.as_str()
             );
             eprintln!("warning: {w}");
+            said.push(w.clone());
             built.info.warnings.push(w);
         }
         let checkpoint =
@@ -471,6 +474,7 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
         for w in &built.info.warnings {
             eprintln!("warning: {w}");
         }
+        said.clone_from(&built.info.warnings);
         out = a.out.clone().unwrap_or_else(|| default_out(&lc));
         let checkpoint =
             checkpoint.or_else(|| lc.case.run.checkpoint_every.as_ref().and_then(|v| Interval::parse(v).ok()));
@@ -505,6 +509,9 @@ fn cmd_run(a: RunArgs) -> CliResult<()> {
                 s.bonds.broken,
                 s.bonds.initial
             );
+            for w in s.warnings.iter().filter(|w| !said.contains(w)) {
+                eprintln!("warning: {w}");
+            }
             output::run_dir(&out);
             Ok(())
         }
@@ -651,15 +658,20 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
     println!("  bonds         {}", i.n_bonds);
     println!("  time step     {:.3e} s (critical estimate {:.3e} s)", i.dt_s, i.dt_critical_s);
     println!("  steps         {} ({} s settle + {} s tow)", i.steps, built.plan.settle, built.plan.duration);
-    println!(
-        "  window        {:.2}–{:.2} s of tow time (first contact at {}, fully engaged at {:.2} s: geometric \
-         estimate; the run starts the window at the first contact it sees plus {:.2} s)",
-        i.window_s[0],
-        i.window_s[1],
-        i.first_contact_s.map(|t| format!("{t:.2} s")).unwrap_or_else(|| "never".into()),
-        i.fully_in_ice_s,
-        i.engage_s
-    );
+    let contact = i.first_contact_s.map(|t| format!("{t:.2} s")).unwrap_or_else(|| "never".into());
+    let how = if built.plan.window_given {
+        format!(
+            "given by run.window; first contact at {contact}, fully engaged at {:.2} s: geometric estimate",
+            i.fully_in_ice_s
+        )
+    } else {
+        format!(
+            "first contact at {contact}, fully engaged at {:.2} s: geometric estimate; the run starts the window \
+             at the first contact it sees plus {:.2} s, or at that contact where the tow ends before then",
+            i.fully_in_ice_s, i.engage_s
+        )
+    };
+    println!("  window        {:.2}–{:.2} s of tow time ({how})", i.window_s[0], i.window_s[1]);
     println!("  l_c           {:.3} m (E = {:e} Pa)", i.characteristic_length_m, i.characteristic_modulus_pa);
     for (name, d) in &i.clamp_distances_m {
         println!("  clamp         {name}: {d:.3} m from the path ({:.1} l_c)", d / i.characteristic_length_m);
@@ -790,6 +802,9 @@ fn cmd_stats(a: StatsArgs) -> CliResult<()> {
         None => summary.as_ref().and_then(|v| serde_json::from_value(v["peak_rule"].clone()).ok()).unwrap_or_default(),
     };
     let r = icetank_io::report::stats_report(&h, window, &rule).map_err(|e| Failure::Input(e.to_string()))?;
+    if let Some(w) = icetank_io::report::window_before_contact(&h, window) {
+        eprintln!("warning: {w}");
+    }
     if let Some(png) = &a.plot {
         let name = summary
             .as_ref()

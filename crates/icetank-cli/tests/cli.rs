@@ -124,6 +124,11 @@ fn every_case_parses_checks_and_steps() {
         let mut built = icetank_io::build::build(&lc, false).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert!(built.info.n_particles > 100 && built.info.n_bonds > built.info.n_particles);
         assert!(built.info.dt_s <= built.info.dt_critical_s);
+        // A shipped case starts clear of the ice, and its window does not start before the
+        // structure meets it.
+        for w in &built.info.warnings {
+            assert!(!w.contains("inside the ice") && !w.contains("before the structure meets"), "{name}: {w}");
+        }
         built.world.run_steps(5).unwrap_or_else(|e| panic!("{name}: {e}"));
     }
     // The shipped validation suites name cases that load at every preset they are meant for.
@@ -643,11 +648,12 @@ fn the_first_contact_from_the_geometry_matches_the_run() {
         let one_radius = radius / speed;
         let end = geometric + 1.5 * one_radius;
         let duration = format!("run.duration={end}");
-        // The Wass bow's smoke preset fixes a window; it is moved into this short run.
+        // The Wass bow's run is given a window from the start of the tow, which takes in the
+        // samples before its first contact: the summary says so.
         let window = format!("run.window=[0.0,{end}]");
-        let wass = case.contains("wass");
+        let given = case.contains("wass");
         let mut args = vec!["run", case, "--quiet", "--out", d.to_str().unwrap(), "--set", &duration];
-        if wass {
+        if given {
             args.extend_from_slice(&["--set", &window]);
         }
         args.extend_from_slice(&small);
@@ -661,12 +667,24 @@ fn the_first_contact_from_the_geometry_matches_the_run() {
             (seen - geometric).abs() <= one_radius + 2e-3,
             "{case}: first contact at {seen:.4} s in the run, {geometric:.4} s from the geometry (one radius: {one_radius:.4} s)"
         );
-        if !wass {
+        let warned = |text: &str| text.contains("before the first contact");
+        let said = s["warnings"].as_array().unwrap().iter().any(|w| warned(w.as_str().unwrap()));
+        assert_eq!(said, given, "{case}: {}", s["warnings"]);
+        assert_eq!(warned(&String::from_utf8_lossy(&out.stderr)), given, "the run says it on the terminal too");
+        if !given {
             assert!(s["window_rule"].as_str().unwrap().contains("first contact"), "{}", s["window_rule"]);
             assert!(s["window_s"][0].as_f64().unwrap() >= seen, "the window never starts before the first contact");
+            // `stats` over a window from the start says so as well.
+            let stats = icetank(&["stats", d.to_str().unwrap(), "--window", &format!("0:{end}")]);
+            assert!(stats.status.success() && warned(&String::from_utf8_lossy(&stats.stderr)), "{case}: stats");
         }
+        assert!(!v["warnings"].to_string().contains("inside the ice"), "{case}: {}", v["warnings"]);
         let _ = std::fs::remove_dir_all(d);
     }
+    // The cylinder of #202 (D = 150 mm) moved from 2 cm before the ice edge to 2.5 cm into it.
+    let inside = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--set", "structure.start_x=0.95"]);
+    let text = String::from_utf8_lossy(&inside.stdout);
+    assert!(text.contains("starts inside the ice") && text.contains("25.0 mm beyond"), "{text}");
 }
 
 #[test]

@@ -239,14 +239,6 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
     // The front of the structure within the ice's depth (a raked stem may overhang above it).
     let band = (bottom - radius, bottom + thickness + radius);
     let (front, widest) = section_in_band(&world.structures[0].mesh, band).unwrap_or((hi.x, hi.x));
-    if start.x + front > ice.edge_x - radius {
-        warnings.push(format!(
-            "the structure's front at the ice's depth (x = {:.3} m) starts inside the ice (edge at x = {:.3} m): \
-             move structure.start_x back",
-            start.x + front,
-            ice.edge_x
-        ));
-    }
 
     // Time step.
     let dt_critical = world.critical_time_step();
@@ -308,24 +300,51 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
             None => layer_fronts.push((x.z, x.x - r)),
         }
     }
-    let gap = layer_fronts
+    // (layer height, the structure's front there, the foremost element's face there)
+    let nearest = layer_fronts
         .iter()
         .filter_map(|&(z, x_ice)| {
             let f = section_in_band(&world.structures[0].mesh, (z - radius, z + radius))?.0;
-            Some(x_ice - (start.x + f))
+            Some((z, start.x + f, x_ice))
         })
-        .reduce(f64::min)
-        .unwrap_or(ice.edge_x - (start.x + front));
+        .min_by(|a, b| (a.2 - a.1).total_cmp(&(b.2 - b.1)));
+    let gap = nearest.map_or(ice.edge_x - (start.x + front), |(_, f, x_ice)| x_ice - f);
+    if let Some((z, f, x_ice)) = nearest.filter(|_| gap < 0.0) {
+        warnings.push(format!(
+            "the structure starts inside the ice: in the layer at z = {z:.4} m its front (x = {f:.4} m) lies \
+             {:.1} mm beyond the face of the foremost element (x = {x_ice:.4} m); move structure.start_x back",
+            -1e3 * gap
+        ));
+    }
     let tow_time = |distance: f64| time_to_travel(distance, s.speed, s.ramp);
     let first_contact = tow_time(gap);
     let fully_in_ice = tow_time(ice.edge_x - (start.x + widest)).max(first_contact);
-    let window = match c.run.window {
-        Some(w) => w,
+    // As the run chooses it (`report::choose_window`), with the geometric first contact.
+    let window = match c.run.given_window() {
+        Some(w) => {
+            if w[0] < first_contact {
+                warnings.push(format!(
+                    "run.window starts at {:.3} s, before the structure meets the ice at {first_contact:.3} s \
+                     (geometric estimate): its statistics would take in load-free samples; start it at the first \
+                     contact or later, or give \"contact\" to start it at the first contact plus the time to engage",
+                    w[0]
+                ));
+            }
+            w
+        }
         None if fully_in_ice < c.run.duration => [fully_in_ice, c.run.duration],
+        None if first_contact < c.run.duration => {
+            warnings.push(format!(
+                "the structure is not fully engaged before the run ends (at {fully_in_ice:.3} s of {:.3} s): the \
+                 statistics start at the first contact",
+                c.run.duration
+            ));
+            [first_contact, c.run.duration]
+        }
         None => {
             warnings.push(format!(
-                "the structure is not fully in the ice before the run ends (at {fully_in_ice:.2} s of {:.2} s): \
-                 statistics use the second half of the tow",
+                "the structure does not reach the ice before the run ends (at {first_contact:.3} s of {:.3} s): \
+                 the statistics use the second half of the tow",
                 c.run.duration
             ));
             [0.5 * c.run.duration, c.run.duration]
@@ -374,7 +393,7 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
         frame_interval: c.run.frame_interval,
         snapshot_times,
         window,
-        window_given: c.run.window.is_some(),
+        window_given: c.run.given_window().is_some(),
         engage: info.engage_s,
         first_contact: info.first_contact_s,
         ice_concentration: info.ice_concentration,

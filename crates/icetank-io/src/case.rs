@@ -412,6 +412,53 @@ impl Default for TimeStep {
     }
 }
 
+/// `run.window`: [t0, t1] in tow time, s, or a word: "contact" starts the window at the first
+/// contact plus the time the structure needs to engage, as a case without a window does (so a
+/// preset can undo the window of the case it extends).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Window {
+    Given([f64; 2]),
+    Word(String),
+}
+
+impl<'de> Deserialize<'de> for Window {
+    // By hand for the message: an untagged enum says only that no variant matched.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = Window;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("[t0, t1] in s of tow time, or \"contact\"")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Window, E> {
+                Ok(Window::Word(v.to_string()))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Window, A::Error> {
+                let mut ends = Vec::new();
+                while let Some(t) = seq.next_element::<f64>()? {
+                    ends.push(t);
+                }
+                match ends[..] {
+                    [a, b] => Ok(Window::Given([a, b])),
+                    _ => Err(serde::de::Error::invalid_length(ends.len(), &self)),
+                }
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
+}
+
+impl RunSpec {
+    /// The window the case fixes, if it fixes one.
+    pub fn given_window(&self) -> Option<[f64; 2]> {
+        match self.window {
+            Some(Window::Given(w)) => Some(w),
+            _ => None,
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunSpec {
@@ -435,10 +482,10 @@ pub struct RunSpec {
     /// Number of PNG snapshots over the tow.
     #[serde(default = "snapshots")]
     pub snapshots: u32,
-    /// Statistics window [t0, t1] in tow time, s (default: from when the structure is fully
-    /// in the ice to the end).
+    /// Statistics window: [t0, t1] in tow time, s, or "contact" (the default: from the first
+    /// contact plus the time to engage the structure to the end, docs/analysis.md).
     #[serde(default)]
-    pub window: Option<[f64; 2]>,
+    pub window: Option<Window>,
     /// How load peaks are found: "drop" (failure events, the default) or "prominence".
     #[serde(default)]
     pub peaks: Option<String>,
@@ -872,7 +919,15 @@ pub fn validate(c: &Case) -> Result<(), (String, String)> {
     check("run.sample_rate", r.sample_rate, 1.0, 1e6, "the load sample rate (Hz)")?;
     check("run.frame_interval", r.frame_interval, 0.0, 1e5, "the frame interval (s, 0 = none)")?;
     check("run.snapshots", r.snapshots as f64, 0.0, 100.0, "the number of snapshots")?;
-    if let Some([a, b]) = r.window
+    if let Some(Window::Word(w)) = &r.window
+        && w != "contact"
+    {
+        return Err((
+            "run.window".into(),
+            format!("`{w}` is not valid: run.window is [t0, t1] (s of tow time) or \"contact\""),
+        ));
+    }
+    if let Some([a, b]) = r.given_window()
         && !(a.is_finite() && b.is_finite() && a < b)
     {
         return Err((
@@ -881,7 +936,7 @@ pub fn validate(c: &Case) -> Result<(), (String, String)> {
         ));
     }
     // A window past the end of the tow would only be found when the run is over.
-    if let Some([a, b]) = r.window
+    if let Some([a, b]) = r.given_window()
         && b > r.duration * (1.0 + 1e-9)
     {
         return Err((
@@ -927,5 +982,19 @@ mod tests {
             &["ice.material.crushing=false", "ice.material.calibrate.compressive_strength=55.3e3"],
         );
         assert_eq!(off.ice.crushing_strength(), None, "crushing = false keeps the elements elastic");
+    }
+
+    #[test]
+    fn a_window_of_contact_undoes_the_window_a_case_extends() {
+        // The Wass bow's base case fixes the paper's [5, 35] s.
+        assert_eq!(case("cases/wass/level-h030.toml", &[]).run.given_window(), Some([5.0, 35.0]));
+        let contact = case("cases/wass/level-h030.toml", &["run.window=\"contact\""]);
+        assert_eq!(contact.run.window, Some(Window::Word("contact".into())));
+        assert_eq!(contact.run.given_window(), None);
+        // Integers read as seconds; the case as run writes the word back as it came.
+        assert_eq!(case("cases/wass/level-h030.toml", &["run.window=[5,30]"]).run.given_window(), Some([5.0, 30.0]));
+        let text = toml::to_string(&contact.run).unwrap();
+        assert!(text.contains("window = \"contact\""), "{text}");
+        assert_eq!(toml::from_str::<RunSpec>(&text).unwrap(), contact.run);
     }
 }

@@ -261,6 +261,23 @@ pub fn choose_window(h: &LoadHistory, engage: f64, given: Option<[f64; 2]>) -> W
     }
 }
 
+/// A warning when the window holds samples from before the first contact in the history,
+/// when the structure had not met the ice yet (a given window can start there; SPEC §2.10's
+/// never does): their zero load pulls the mean down.
+pub fn window_before_contact(h: &LoadHistory, w: [f64; 2]) -> Option<String> {
+    let t = first_contact(h)?;
+    let before = window(&h.times, w[0], w[1]).filter(|&k| h.times[k] < t).count();
+    (before > 0).then(|| {
+        format!(
+            "the statistics window starts at {:.3} s, {:.3} s before the first contact at {t:.3} s: {before} of its \
+             samples come from before the structure met the ice; start run.window (or --window) at the first \
+             contact or later, or set run.window = \"contact\" to start it at the first contact plus the time to engage",
+            w[0],
+            t - w[0]
+        )
+    })
+}
+
 /// Statistics of every component over [t0, t1] (tow time).
 pub fn stats_report(h: &LoadHistory, w: [f64; 2], rule: &PeakRule) -> Result<StatsReport, IoError> {
     let r = window(&h.times, w[0], w[1]);
@@ -449,7 +466,15 @@ mod tests {
         late.contacts.iter_mut().enumerate().for_each(|(k, c)| *c = if k >= 3995 { 1.0 } else { 0.0 });
         let c = choose_window(&late, 0.0, None);
         assert_eq!(c.window_s, [2.0, 4.0], "{}", c.rule);
-        assert_eq!(choose_window(&h, 0.6, Some([0.2, 3.0])).window_s, [0.2, 3.0]);
+        let given = choose_window(&h, 0.6, Some([0.2, 3.0]));
+        assert_eq!(given.window_s, [0.2, 3.0]);
+        // It holds the samples from 0.2 s to the contact at 1.05 s (sampled every ms): 850.
+        let warning = window_before_contact(&h, given.window_s).expect("a window from before the first contact");
+        assert!(warning.contains("850 of its samples") && warning.contains("0.850 s before"), "{warning}");
+        for start in [1.05, 1.5] {
+            assert_eq!(window_before_contact(&h, [start, 3.0]), None);
+        }
+        assert_eq!(window_before_contact(&h, choose_window(&h, 0.6, None).window_s), None);
         let mut idle = h.clone();
         idle.contacts.iter_mut().for_each(|c| *c = 0.0);
         idle.components[0].iter_mut().for_each(|f| *f = 0.0);

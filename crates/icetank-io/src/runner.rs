@@ -774,6 +774,7 @@ fn summarise(
 ) -> Result<Summary, IoError> {
     let h = read_loads(&dir.join("loads.csv"))?;
     let choice = crate::report::choose_window(&h, plan.engage, plan.window_given.then_some(plan.window));
+    warnings.extend(crate::report::window_before_contact(&h, choice.window_s));
     let rule = peak_rule(&lc.case);
     let report = stats_report(&h, choice.window_s, &rule)?;
     crate::plots::plot_loads_with_peaks(
