@@ -116,28 +116,38 @@ pub fn cmd_repeat(a: RepeatArgs) -> CliResult<()> {
     let (m, sd) = mean_std(&means);
     let half =
         if rows.len() > 1 { student_t_975(rows.len() - 1) * sd / (rows.len() as f64).sqrt() } else { f64::INFINITY };
-    let window = rows[0].1.window_s;
-    let mut csv =
-        String::from("seed,mean_n,mean_ci95_lo_n,mean_ci95_hi_n,std_n,max_n,mean_peak_n,broken_bonds,wall_s\n");
+    // Each run has its own window where the case lets the first contact start it (a broken-ice
+    // field meets the structure when its floes do): the table gives each; the plot shades them
+    // all, from the earliest start to the latest end.
+    let starts = rows.iter().map(|r| r.1.window_s[0]);
+    let ends = rows.iter().map(|r| r.1.window_s[1]);
+    let window = [starts.clone().fold(f64::INFINITY, f64::min), ends.clone().fold(f64::NEG_INFINITY, f64::max)];
+    let latest_start = starts.fold(f64::NEG_INFINITY, f64::max);
+    let earliest_end = ends.fold(f64::INFINITY, f64::min);
+    let mut csv = String::from(
+        "seed,mean_n,mean_ci95_lo_n,mean_ci95_hi_n,std_n,max_n,mean_peak_n,broken_bonds,wall_s,window_start_s,window_end_s\n",
+    );
     for (seed, s) in &rows {
         let il = &s.ice_load_n;
         let [lo, hi] = ci_or_nan(il.mean_ci95);
         csv += &format!(
-            "{seed},{:.6},{lo:.6},{hi:.6},{:.6},{:.6},{},{},{:.1}\n",
+            "{seed},{:.6},{lo:.6},{hi:.6},{:.6},{:.6},{},{},{:.1},{:.6},{:.6}\n",
             il.mean,
             il.std,
             il.max,
             optional(il.mean_peak),
             s.bonds.broken,
-            s.wall_s
+            s.wall_s,
+            s.window_s[0],
+            s.window_s[1]
         );
     }
     write_file(&out.join("repeat.csv"), &csv)?;
     let json = serde_json::json!({
         "case": lc.case.name, "preset": a.case_args.preset, "window_s": window,
-        "runs": rows.iter().map(|(seed, s)| serde_json::json!({"seed": seed, "mean_n": s.ice_load_n.mean, "mean_ci95_n": s.ice_load_n.mean_ci95, "std_n": s.ice_load_n.std, "max_n": s.ice_load_n.max})).collect::<Vec<_>>(),
+        "runs": rows.iter().map(|(seed, s)| serde_json::json!({"seed": seed, "mean_n": s.ice_load_n.mean, "mean_ci95_n": s.ice_load_n.mean_ci95, "std_n": s.ice_load_n.std, "max_n": s.ice_load_n.max, "window_s": s.window_s, "window_rule": s.window_rule})).collect::<Vec<_>>(),
         "across_runs": {"mean_n": m, "std_n": sd, "ci95_n": [m - half, m + half], "t_quantile": student_t_975(rows.len().saturating_sub(1))},
-        "note": "ice load = the positive resistance -F_x (N) over the window; CI from Student t with n-1 degrees of freedom",
+        "note": "ice load = the positive resistance -F_x (N) over each run's window (window_s at the top: from the earliest start to the latest end); CI from Student t with n-1 degrees of freedom",
         "wall_s": started.elapsed().as_secs_f64(),
     });
     write_file(&out.join("repeat.json"), &(serde_json::to_string_pretty(&json).unwrap_or_default() + "\n"))?;
@@ -159,13 +169,17 @@ pub fn cmd_repeat(a: RepeatArgs) -> CliResult<()> {
             s.ice_load_n.max
         );
     }
+    let span = |lo: f64, hi: f64| if lo == hi { format!("{lo:.3} s") } else { format!("{lo:.3}–{hi:.3} s") };
+    let windows = if latest_start == window[0] && earliest_end == window[1] {
+        format!("window {:.3}–{:.3} s", window[0], window[1])
+    } else {
+        format!("each run's window: from {} to {}", span(window[0], latest_start), span(earliest_end, window[1]))
+    };
     println!(
-        "across {} runs: mean {m:.4} N, std {sd:.4} N, 95% CI [{:.4}, {:.4}] N (window {:.1}–{:.1} s, {} in all)",
+        "across {} runs: mean {m:.4} N, std {sd:.4} N, 95% CI [{:.4}, {:.4}] N ({windows}, {} in all)",
         rows.len(),
         m - half,
         m + half,
-        window[0],
-        window[1],
         human_duration(started.elapsed().as_secs_f64())
     );
     crate::output::run_dir(&out);

@@ -436,6 +436,18 @@ fn repeat_and_sweep_compare_runs() {
     let rep: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("rep/repeat.json")).unwrap()).unwrap();
     assert_eq!(rep["runs"].as_array().unwrap().len(), 2);
+    // Each run's window is its own summary's (broken-ice fields meet the structure at their
+    // own times), in the JSON and the CSV.
+    let csv = std::fs::read_to_string(d.join("rep/repeat.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().ends_with(",window_start_s,window_end_s"), "{csv}");
+    for (r, line) in rep["runs"].as_array().unwrap().iter().zip(csv.lines().skip(1)) {
+        let dir = d.join(format!("rep/seed-{}", r["seed"]));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(r["window_s"], s["window_s"]);
+        let start: f64 = line.split(',').nth(9).unwrap().parse().unwrap();
+        assert!((start - s["window_s"][0].as_f64().unwrap()).abs() < 1e-6, "{line}");
+    }
     let ci = rep["across_runs"]["ci95_n"].as_array().unwrap();
     assert!(ci[0].as_f64().unwrap() <= ci[1].as_f64().unwrap());
     image::open(d.join("rep/repeat.png")).unwrap();
