@@ -802,7 +802,8 @@ fn cmd_stats(a: StatsArgs) -> CliResult<()> {
         None => summary.as_ref().and_then(|v| serde_json::from_value(v["peak_rule"].clone()).ok()).unwrap_or_default(),
     };
     let r = icetank_io::report::stats_report(&h, window, &rule).map_err(|e| Failure::Input(e.to_string()))?;
-    if let Some(w) = icetank_io::report::window_before_contact(&h, window) {
+    let warnings: Vec<String> = icetank_io::report::window_before_contact(&h, window).into_iter().collect();
+    for w in &warnings {
         eprintln!("warning: {w}");
     }
     if let Some(png) = &a.plot {
@@ -818,7 +819,9 @@ fn cmd_stats(a: StatsArgs) -> CliResult<()> {
             .map_err(|e| Failure::Run(e.to_string()))?;
     }
     if a.json {
-        return output::json(&r);
+        let mut v = serde_json::to_value(&r).map_err(|e| Failure::Run(e.to_string()))?;
+        v["warnings"] = serde_json::json!(warnings);
+        return output::json(&v);
     }
     println!(
         "window {:.3}–{:.3} s, {} samples; peaks: {}",

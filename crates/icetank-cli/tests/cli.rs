@@ -687,8 +687,10 @@ fn the_first_contact_from_the_geometry_matches_the_run() {
             assert!(s["window_rule"].as_str().unwrap().contains("first contact"), "{}", s["window_rule"]);
             assert!(s["window_s"][0].as_f64().unwrap() >= seen, "the window never starts before the first contact");
             // `stats` over a window from the start says so as well.
-            let stats = icetank(&["stats", d.to_str().unwrap(), "--window", &format!("0:{end}")]);
+            let stats = icetank(&["stats", d.to_str().unwrap(), "--window", &format!("0:{end}"), "--json"]);
             assert!(stats.status.success() && warned(&String::from_utf8_lossy(&stats.stderr)), "{case}: stats");
+            let v: serde_json::Value = serde_json::from_slice(&stats.stdout).unwrap();
+            assert!(warned(&v["warnings"].to_string()), "{case}: stats --json carries it: {}", v["warnings"]);
         }
         assert!(!v["warnings"].to_string().contains("inside the ice"), "{case}: {}", v["warnings"]);
         let _ = std::fs::remove_dir_all(d);

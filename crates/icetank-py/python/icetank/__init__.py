@@ -305,7 +305,8 @@ class Run:
         """The load statistics over ``window`` (t0, t1 in s of tow time; default the run's
         window), as ``icetank stats --json``: per component and for the ice load, the mean with
         its 95 % interval, std, max, min, failure-event peaks (``peaks="drop"``, the default, or
-        ``"prominence"``) and the dominant frequency."""
+        ``"prominence"``) and the dominant frequency; ``warnings`` says when the window holds
+        samples from before the first contact."""
         words: List[Any] = ["stats", str(self.dir), "--json"]
         if window is not None:
             t0, t1 = window
