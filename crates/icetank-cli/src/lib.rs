@@ -643,6 +643,7 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
         v["case"] = serde_json::json!(lc.case.name);
         v["preset"] = serde_json::json!(lc.preset);
         v["estimated_run_s"] = serde_json::json!(estimate);
+        v["window_given"] = serde_json::json!(built.plan.window_given);
         v["threads"] = serde_json::json!(rayon::current_num_threads());
         v["full_scale"] = serde_json::json!(icetank_io::report::full_scale_inputs(&lc.case));
         return output::json(&v);

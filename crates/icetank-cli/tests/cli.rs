@@ -655,6 +655,7 @@ fn the_first_contact_from_the_geometry_matches_the_run() {
         assert!(check.status.success(), "{case}: {}", String::from_utf8_lossy(&check.stderr));
         let v: serde_json::Value = serde_json::from_slice(&check.stdout).unwrap();
         let geometric = v["first_contact_s"].as_f64().expect("a first contact");
+        assert_eq!(v["window_given"], false, "{case}: the smoke window follows the first contact");
         let radius = v["radius_m"].as_f64().unwrap();
         let d = tmp(&format!("contact-{}", case.replace(['/', '.'], "-")));
         let one_radius = radius / speed;
@@ -695,6 +696,10 @@ fn the_first_contact_from_the_geometry_matches_the_run() {
         assert!(!v["warnings"].to_string().contains("inside the ice"), "{case}: {}", v["warnings"]);
         let _ = std::fs::remove_dir_all(d);
     }
+    // The quick preset of the Wass bow fixes its window.
+    let quick = icetank(&["check", "cases/wass/level-h030.toml", "--preset", "quick", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&quick.stdout).unwrap();
+    assert_eq!((v["window_given"].clone(), v["window_s"].clone()), (true.into(), serde_json::json!([2.0, 5.0])));
     // The cylinder of #202 (D = 150 mm) moved from 2 cm before the ice edge to 2.5 cm into it.
     let inside = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--set", "structure.start_x=0.95"]);
     let text = String::from_utf8_lossy(&inside.stdout);
