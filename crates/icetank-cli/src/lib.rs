@@ -659,18 +659,18 @@ fn cmd_check(a: CheckArgs) -> CliResult<()> {
     println!("  bonds         {}", i.n_bonds);
     println!("  time step     {:.3e} s (critical estimate {:.3e} s)", i.dt_s, i.dt_critical_s);
     println!("  steps         {} ({} s settle + {} s tow)", i.steps, built.plan.settle, built.plan.duration);
-    let contact = i.first_contact_s.map(|t| format!("{t:.2} s")).unwrap_or_else(|| "never".into());
-    let how = if built.plan.window_given {
-        format!(
-            "given by run.window; first contact at {contact}, fully engaged at {:.2} s: geometric estimate",
+    let how = match (i.first_contact_s, built.plan.window_given) {
+        (Some(t), true) => format!(
+            "given by run.window; first contact at {t:.2} s, fully engaged at {:.2} s: geometric estimate",
             i.fully_in_ice_s
-        )
-    } else {
-        format!(
-            "first contact at {contact}, fully engaged at {:.2} s: geometric estimate; the run starts the window \
-             at the first contact it sees plus {:.2} s, or at that contact where the tow ends before then",
+        ),
+        (None, true) => "given by run.window; the structure never reaches the ice".into(),
+        (Some(t), false) => format!(
+            "first contact at {t:.2} s, fully engaged at {:.2} s: geometric estimate; the run starts the window at \
+             the first contact it sees plus {:.2} s, or at that contact where the tow ends before then",
             i.fully_in_ice_s, i.engage_s
-        )
+        ),
+        (None, false) => "the structure never reaches the ice: the second half of the tow".into(),
     };
     println!("  window        {:.2}–{:.2} s of tow time ({how})", i.window_s[0], i.window_s[1]);
     println!("  l_c           {:.3} m (E = {:e} Pa)", i.characteristic_length_m, i.characteristic_modulus_pa);

@@ -700,6 +700,13 @@ fn the_first_contact_from_the_geometry_matches_the_run() {
     let quick = icetank(&["check", "cases/wass/level-h030.toml", "--preset", "quick", "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&quick.stdout).unwrap();
     assert_eq!((v["window_given"].clone(), v["window_s"].clone()), (true.into(), serde_json::json!([2.0, 5.0])));
+    // A cylinder left standing never meets the ice: the second half of the tow, said so.
+    let parked = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--set", "structure.speed=0"]);
+    let text = String::from_utf8_lossy(&parked.stdout);
+    assert!(
+        text.contains("1.00–2.00 s of tow time (the structure never reaches the ice") && !text.contains("inf"),
+        "{text}"
+    );
     // The cylinder of #202 (D = 150 mm) moved from 2 cm before the ice edge to 2.5 cm into it.
     let inside = icetank(&["check", "cases/cssrc/202.toml", "--preset", "smoke", "--set", "structure.start_x=0.95"]);
     let text = String::from_utf8_lossy(&inside.stdout);

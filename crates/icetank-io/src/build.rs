@@ -342,9 +342,11 @@ pub fn build(lc: &LoadedCase, force: bool) -> Result<Built, IoError> {
             [first_contact, c.run.duration]
         }
         None => {
+            let when =
+                if first_contact.is_finite() { format!("at {first_contact:.3} s of") } else { "never, in".into() };
             warnings.push(format!(
-                "the structure does not reach the ice before the run ends (at {first_contact:.3} s of {:.3} s): \
-                 the statistics use the second half of the tow",
+                "the structure does not reach the ice before the run ends ({when} {:.3} s): the statistics use the \
+                 second half of the tow",
                 c.run.duration
             ));
             [0.5 * c.run.duration, c.run.duration]
